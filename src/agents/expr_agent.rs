@@ -1,0 +1,259 @@
+//! An agent whose modes, flows, guards, resets and (optional) controller are
+//! all expressions, so a hybrid automaton can be written without Rust.
+
+use crate::expr::{Binding, Bound, Expr, ExprError, VarRef};
+
+use super::{Agent, AgentError, Transition};
+
+/// One mode of an expression agent.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ExprModeSpec {
+    /// Mode name.
+    pub name: String,
+    /// `(state, ẋ expression)` for every state.
+    pub flow: Vec<(String, String)>,
+    /// Outgoing transitions.
+    pub transitions: Vec<ExprTransitionSpec>,
+}
+
+/// One transition of an expression agent.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ExprTransitionSpec {
+    /// Target mode name.
+    pub to: String,
+    /// Guard expression (Bool).
+    pub guard: String,
+    /// `(state, new value expression)` pairs.
+    pub reset: Vec<(String, String)>,
+}
+
+/// A controller made of expressions over the observed state.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ExprControlSpec {
+    /// Control period in seconds (`None`: every analysis step).
+    pub period: Option<f64>,
+    /// `(input, expression)` pairs; the expressions read observed states, parameters and `t`.
+    pub inputs: Vec<(String, String)>,
+}
+
+/// The full definition of an expression agent.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ExprAgentSpec {
+    /// State names.
+    pub states: Vec<String>,
+    /// Named constants usable in every expression.
+    pub params: Vec<(String, f64)>,
+    /// Modes (at least one).
+    pub modes: Vec<ExprModeSpec>,
+    /// Optional controller; its inputs can be read by the flows.
+    pub control: Option<ExprControlSpec>,
+}
+
+/// An agent defined by expressions (see [`ExprAgentSpec`]).
+#[derive(Clone, Debug)]
+pub struct ExprAgent {
+    states: Vec<String>,
+    modes: Vec<String>,
+    /// `flows[mode][state]`, bound to `[t, states.., inputs..]`.
+    flows: Vec<Vec<Bound>>,
+    /// Bound to `[t, observed states..]`.
+    control: Vec<Bound>,
+    period: Option<f64>,
+    transitions: Vec<Transition>,
+}
+
+fn ident_ok(s: &str) -> bool {
+    let mut c = s.chars();
+    matches!(c.next(), Some(ch) if ch.is_ascii_alphabetic() || ch == '_')
+        && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '_')
+}
+
+impl ExprAgent {
+    /// Check and compile a definition.
+    pub fn new(spec: &ExprAgentSpec) -> Result<ExprAgent, AgentError> {
+        let states = spec.states.clone();
+        if states.is_empty() {
+            return Err(AgentError::Invalid(
+                "an expression agent needs at least one state".into(),
+            ));
+        }
+        if spec.modes.is_empty() {
+            return Err(AgentError::Invalid(
+                "an expression agent needs at least one mode".into(),
+            ));
+        }
+        let inputs: Vec<String> = spec
+            .control
+            .as_ref()
+            .map(|c| c.inputs.iter().map(|(n, _)| n.clone()).collect())
+            .unwrap_or_default();
+        let mut seen: Vec<&str> = vec!["t"];
+        let all_names = states
+            .iter()
+            .chain(inputs.iter())
+            .chain(spec.params.iter().map(|(n, _)| n));
+        for n in all_names {
+            if !ident_ok(n) {
+                return Err(AgentError::Invalid(format!("'{n}' is not a valid name")));
+            }
+            if seen.contains(&n.as_str()) {
+                return Err(AgentError::Invalid(format!(
+                    "name '{n}' is used twice (states, inputs, parameters and 't' share one namespace)"
+                )));
+            }
+            seen.push(n);
+        }
+        let modes: Vec<String> = spec.modes.iter().map(|m| m.name.clone()).collect();
+        for (i, m) in modes.iter().enumerate() {
+            if modes[..i].contains(m) {
+                return Err(AgentError::Invalid(format!("mode '{m}' is defined twice")));
+            }
+        }
+        let param = |name: &str| spec.params.iter().find(|(n, _)| n == name).map(|p| p.1);
+        let n = states.len();
+        let local = |v: &VarRef, with_inputs: bool| -> Option<Binding> {
+            if v.scope.is_some() {
+                return None;
+            }
+            if v.name == "t" {
+                return Some(Binding::Slot(0));
+            }
+            if let Some(i) = states.iter().position(|s| *s == v.name) {
+                return Some(Binding::Slot(1 + i));
+            }
+            if with_inputs {
+                if let Some(i) = inputs.iter().position(|s| *s == v.name) {
+                    return Some(Binding::Slot(1 + n + i));
+                }
+            }
+            param(&v.name).map(Binding::Const)
+        };
+        let compile = |ctx: String, src: &str, with_inputs: bool| -> Result<Bound, AgentError> {
+            let wrap = |source: ExprError| AgentError::Expr {
+                context: ctx.clone(),
+                source,
+            };
+            let e = Expr::parse(src).map_err(wrap)?;
+            e.bind(&|v| local(v, with_inputs))
+                .and_then(Bound::expect_num)
+                .map_err(wrap)
+        };
+        let mut flows = Vec::with_capacity(spec.modes.len());
+        for m in &spec.modes {
+            for (s, _) in &m.flow {
+                if !states.contains(s) {
+                    return Err(AgentError::UnknownState {
+                        name: s.clone(),
+                        known: states.clone(),
+                    });
+                }
+            }
+            let mut f = Vec::with_capacity(n);
+            for s in &states {
+                let src = m
+                    .flow
+                    .iter()
+                    .find(|(name, _)| name == s)
+                    .map(|p| p.1.as_str())
+                    .ok_or_else(|| {
+                        AgentError::Invalid(format!(
+                            "mode '{}' has no flow for state '{s}' (write \"0\" for a constant)",
+                            m.name
+                        ))
+                    })?;
+                f.push(compile(format!("modes.{}.flow.{s}", m.name), src, true)?);
+            }
+            flows.push(f);
+        }
+        let control = match &spec.control {
+            Some(c) => c
+                .inputs
+                .iter()
+                .map(|(name, src)| compile(format!("control.inputs.{name}"), src, false))
+                .collect::<Result<Vec<_>, _>>()?,
+            None => Vec::new(),
+        };
+        let period = spec.control.as_ref().and_then(|c| c.period);
+        if let Some(p) = period {
+            if !(p.is_finite() && p > 0.0) {
+                return Err(AgentError::Invalid(format!(
+                    "control period must be positive, got {p}"
+                )));
+            }
+        }
+        let mut transitions = Vec::new();
+        for m in &spec.modes {
+            for tr in &m.transitions {
+                let reset: Vec<(&str, &str)> = tr
+                    .reset
+                    .iter()
+                    .map(|(a, b)| (a.as_str(), b.as_str()))
+                    .collect();
+                let mut t = Transition::parse(&modes, &states, &m.name, &tr.to, &tr.guard, &reset)?;
+                t.params = spec.params.clone();
+                transitions.push(t);
+            }
+        }
+        Ok(ExprAgent {
+            states,
+            modes,
+            flows,
+            control,
+            period,
+            transitions,
+        })
+    }
+}
+
+impl Agent for ExprAgent {
+    fn kind(&self) -> &str {
+        "expr"
+    }
+
+    fn state_names(&self) -> &[String] {
+        &self.states
+    }
+
+    fn mode_names(&self) -> &[String] {
+        &self.modes
+    }
+
+    fn input_dim(&self) -> usize {
+        self.control.len()
+    }
+
+    fn control_period(&self) -> Option<f64> {
+        self.period
+    }
+
+    fn derivative(&self, mode: usize, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        let n = x.len();
+        let mut buf = [0.0f64; 64];
+        let mut heap;
+        let slots: &mut [f64] = if 1 + n + u.len() <= buf.len() {
+            &mut buf[..1 + n + u.len()]
+        } else {
+            heap = vec![0.0; 1 + n + u.len()];
+            &mut heap
+        };
+        slots[0] = t;
+        slots[1..1 + n].copy_from_slice(x);
+        slots[1 + n..].copy_from_slice(u);
+        for (d, f) in dx.iter_mut().zip(&self.flows[mode]) {
+            *d = f.eval_f64(slots);
+        }
+    }
+
+    fn control(&self, _mode: usize, t: f64, y: &[f64], u: &mut [f64]) {
+        let mut slots = Vec::with_capacity(1 + y.len());
+        slots.push(t);
+        slots.extend_from_slice(y);
+        for (ui, c) in u.iter_mut().zip(&self.control) {
+            *ui = c.eval_f64(&slots);
+        }
+    }
+
+    fn transitions(&self) -> &[Transition] {
+        &self.transitions
+    }
+}

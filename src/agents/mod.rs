@@ -1,0 +1,164 @@
+//! Agents: the plants (continuous or discrete), their controllers and their
+//! mode transitions.
+//!
+//! A user adds an agent by implementing [`Agent`]. Only [`Agent::kind`],
+//! [`Agent::state_names`] and one of [`Agent::derivative`] (continuous time) or
+//! [`Agent::step`] (discrete time) are required in practice; everything else
+//! has a default (one mode named `default`, no inputs, no transitions).
+
+mod expr_agent;
+mod quadrotor_arch;
+mod transition;
+mod vanderpol;
+
+pub use expr_agent::{ExprAgent, ExprAgentSpec, ExprControlSpec, ExprModeSpec, ExprTransitionSpec};
+pub use quadrotor_arch::ArchQuadrotor;
+pub use transition::Transition;
+pub use vanderpol::VanDerPol;
+
+use std::sync::LazyLock;
+
+use thiserror::Error;
+
+use crate::expr::ExprError;
+
+/// How an agent's plant advances in time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TimeModel {
+    /// `ẋ = f(mode, t, x, u)`: the engine integrates [`Agent::derivative`].
+    Continuous,
+    /// `x⁺ = f(mode, t, x, u, dt)`: the engine applies [`Agent::step`] once per analysis step.
+    Discrete,
+}
+
+static DEFAULT_MODES: LazyLock<Vec<String>> = LazyLock::new(|| vec!["default".to_string()]);
+
+/// The mode list of a single-mode agent: `["default"]`.
+pub fn default_modes() -> &'static [String] {
+    &DEFAULT_MODES
+}
+
+/// A plant with its controller and hybrid structure.
+///
+/// The closed loop is sampled-data: every [`Agent::control_period`] the sensor
+/// observes the state, [`Agent::control`] computes the input from the
+/// *observed* state `y` (same dimensions and order as the state), the input is
+/// held, and the plant advances. Agents without inputs ignore `u`.
+///
+/// # Example
+///
+/// ```
+/// use versa::agents::Agent;
+///
+/// /// ẋ = -k x, a single-mode continuous agent.
+/// struct Decay { names: Vec<String>, k: f64 }
+///
+/// impl Agent for Decay {
+///     fn kind(&self) -> &str { "decay" }
+///     fn state_names(&self) -> &[String] { &self.names }
+///     fn derivative(&self, _mode: usize, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
+///         dx[0] = -self.k * x[0];
+///     }
+/// }
+///
+/// let a = Decay { names: vec!["x".into()], k: 2.0 };
+/// let mut dx = [0.0];
+/// a.derivative(0, 0.0, &[1.0], &[], &mut dx);
+/// assert_eq!(dx[0], -2.0);
+/// assert_eq!(a.mode_names(), ["default"]);
+/// ```
+pub trait Agent: Send + Sync {
+    /// The kind name (e.g. `vanderpol`), used in messages and results.
+    fn kind(&self) -> &str;
+
+    /// State variable names, in state-vector order.
+    fn state_names(&self) -> &[String];
+
+    /// Mode names; index 0 is the first. Defaults to one mode, `default`.
+    fn mode_names(&self) -> &[String] {
+        default_modes()
+    }
+
+    /// Number of control inputs (0 for an autonomous plant).
+    fn input_dim(&self) -> usize {
+        0
+    }
+
+    /// Continuous or discrete time.
+    fn time_model(&self) -> TimeModel {
+        TimeModel::Continuous
+    }
+
+    /// The control period in seconds (`None`: the controller runs every analysis step).
+    fn control_period(&self) -> Option<f64> {
+        None
+    }
+
+    /// Continuous plant: write `ẋ` into `dx`.
+    fn derivative(&self, mode: usize, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        let _ = (mode, t, x, u);
+        dx.fill(0.0);
+    }
+
+    /// Discrete plant: write the state after one step of length `dt` into `next`.
+    fn step(&self, mode: usize, t: f64, x: &[f64], u: &[f64], dt: f64, next: &mut [f64]) {
+        let _ = (mode, t, u, dt);
+        next.copy_from_slice(x);
+    }
+
+    /// The controller: from the observed state `y` at time `t`, write the input `u`.
+    fn control(&self, mode: usize, t: f64, y: &[f64], u: &mut [f64]) {
+        let _ = (mode, t, y);
+        u.fill(0.0);
+    }
+
+    /// Mode transitions (guards and resets), checked after every step.
+    fn transitions(&self) -> &[Transition] {
+        &[]
+    }
+}
+
+/// Errors from defining an agent.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum AgentError {
+    /// A mode name is not one of the agent's modes.
+    #[error("unknown mode '{mode}' (modes: {known:?})")]
+    UnknownMode {
+        /// The name given.
+        mode: String,
+        /// The agent's modes.
+        known: Vec<String>,
+    },
+    /// A state name is not one of the agent's states.
+    #[error("unknown state '{name}' (states: {known:?})")]
+    UnknownState {
+        /// The name given.
+        name: String,
+        /// The agent's states.
+        known: Vec<String>,
+    },
+    /// An expression failed to parse or bind.
+    #[error("{context}: {source}")]
+    Expr {
+        /// Where the expression came from (e.g. `modes.fall.flow.v`).
+        context: String,
+        /// The expression error.
+        source: ExprError,
+    },
+    /// The definition is inconsistent.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// Index of a mode by name.
+pub fn mode_index(agent: &dyn Agent, mode: &str) -> Result<usize, AgentError> {
+    agent
+        .mode_names()
+        .iter()
+        .position(|m| m == mode)
+        .ok_or_else(|| AgentError::UnknownMode {
+            mode: mode.to_string(),
+            known: agent.mode_names().to_vec(),
+        })
+}

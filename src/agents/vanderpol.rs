@@ -1,0 +1,47 @@
+//! The Van der Pol oscillator: `ẋ = y`, `ẏ = μ (1 − x²) y − x`.
+
+use super::Agent;
+
+/// The Van der Pol oscillator with damping parameter `mu`.
+#[derive(Clone, Debug)]
+pub struct VanDerPol {
+    mu: f64,
+    names: Vec<String>,
+}
+
+impl VanDerPol {
+    /// An oscillator with the given `mu` (states `x`, `y`).
+    pub fn new(mu: f64) -> VanDerPol {
+        VanDerPol {
+            mu,
+            names: vec!["x".into(), "y".into()],
+        }
+    }
+
+    /// The damping parameter.
+    pub fn mu(&self) -> f64 {
+        self.mu
+    }
+}
+
+impl Default for VanDerPol {
+    fn default() -> Self {
+        VanDerPol::new(1.0)
+    }
+}
+
+impl Agent for VanDerPol {
+    fn kind(&self) -> &str {
+        "vanderpol"
+    }
+
+    fn state_names(&self) -> &[String] {
+        &self.names
+    }
+
+    fn derivative(&self, _mode: usize, _t: f64, s: &[f64], _u: &[f64], ds: &mut [f64]) {
+        let (x, y) = (s[0], s[1]);
+        ds[0] = y;
+        ds[1] = self.mu * (1.0 - x * x) * y - x;
+    }
+}

@@ -1,0 +1,177 @@
+//! One closed-loop, hybrid, multi-agent simulation (point semantics).
+
+use serde::{Deserialize, Serialize};
+
+use super::Scenario;
+use crate::geom::{rng_for, Rng};
+use crate::reach::Stepper;
+
+/// One agent's trajectory. At a mode switch the instant appears twice: the
+/// state before the jump (old mode) and after it (new mode).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Trace {
+    /// Agent id.
+    pub agent: String,
+    /// `[t, x1, ..., xn]` rows.
+    pub points: Vec<Vec<f64>>,
+    /// Mode name at each point.
+    pub modes: Vec<String>,
+}
+
+/// A finished simulation with its requirement check.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Run {
+    /// The run's seed (it drives the sensors' random draws).
+    pub seed: u64,
+    /// Initial state per agent.
+    pub init: Vec<Vec<f64>>,
+    /// Trajectory per agent.
+    pub traces: Vec<Trace>,
+    /// Whether the requirement held at every point (false if the run diverged).
+    pub satisfied: bool,
+    /// Smallest robustness over the run (positive: satisfied with margin).
+    pub robustness: f64,
+    /// First time the requirement failed.
+    pub violation_time: Option<f64>,
+    /// Number of mode switches.
+    pub transitions: usize,
+    /// Time at which a state became non-finite.
+    pub diverged_at: Option<f64>,
+}
+
+struct AgentRun<'a> {
+    stepper: Stepper<'a>,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    u: Vec<f64>,
+    mode: usize,
+    rng: Rng,
+    last_switch: usize,
+}
+
+/// Simulate `scn` from the initial states `x0` (one per agent) with sensor
+/// randomness drawn from `seed`.
+pub fn simulate_run(scn: &Scenario, x0: &[Vec<f64>], seed: u64) -> Run {
+    let lay = scn.layout();
+    let mut slots = vec![0.0; lay.len()];
+    let mut runs: Vec<AgentRun> = scn
+        .agents
+        .iter()
+        .enumerate()
+        .map(|(a, spec)| AgentRun {
+            stepper: Stepper::new(spec.agent.as_ref(), scn.integrator),
+            x: x0[a].clone(),
+            y: vec![0.0; x0[a].len()],
+            u: vec![0.0; spec.agent.input_dim()],
+            mode: scn.init_modes()[a],
+            rng: rng_for(seed, a as u64),
+            last_switch: 0,
+        })
+        .collect();
+    let mut traces: Vec<Trace> = scn
+        .agents
+        .iter()
+        .map(|s| Trace {
+            agent: s.id.clone(),
+            points: Vec::with_capacity(scn.steps() + 1),
+            modes: Vec::with_capacity(scn.steps() + 1),
+        })
+        .collect();
+    let mut out = Run {
+        seed,
+        init: x0.to_vec(),
+        traces: Vec::new(),
+        satisfied: true,
+        robustness: f64::INFINITY,
+        violation_time: None,
+        transitions: 0,
+        diverged_at: None,
+    };
+    let req = scn.bound_requirement();
+    let record =
+        |runs: &[AgentRun], traces: &mut [Trace], slots: &mut [f64], t: f64, out: &mut Run| {
+            slots[0] = t;
+            for (a, r) in runs.iter().enumerate() {
+                let off = lay.offset(a);
+                slots[off..off + r.x.len()].copy_from_slice(&r.x);
+                let mut p = Vec::with_capacity(r.x.len() + 1);
+                p.push(t);
+                p.extend_from_slice(&r.x);
+                traces[a].points.push(p);
+                traces[a]
+                    .modes
+                    .push(scn.agents[a].agent.mode_names()[r.mode].clone());
+            }
+            if !req.is_empty() {
+                let rob = req.robustness(slots);
+                out.robustness = out.robustness.min(rob);
+                if !req.holds(slots) && out.satisfied {
+                    out.satisfied = false;
+                    out.violation_time = Some(t);
+                }
+            }
+        };
+    record(&runs, &mut traces, &mut slots, 0.0, &mut out);
+    let fired = switch(scn, &mut runs, &mut slots, 0);
+    if fired > 0 {
+        out.transitions += fired;
+        record(&runs, &mut traces, &mut slots, 0.0, &mut out);
+    }
+    for k in 0..scn.steps() {
+        let t = k as f64 * scn.dt;
+        for (a, r) in runs.iter_mut().enumerate() {
+            let spec = &scn.agents[a];
+            if !r.u.is_empty() && (k == r.last_switch || k % scn.period_steps(a) == 0) {
+                if spec.sensor.observe(t, &r.x, &mut r.rng, &mut r.y).is_err() {
+                    r.x.fill(f64::NAN);
+                } else {
+                    spec.agent.control(r.mode, t, &r.y, &mut r.u);
+                }
+            }
+            r.stepper.advance(r.mode, t, scn.dt, &mut r.x, &r.u);
+        }
+        let t1 = (k + 1) as f64 * scn.dt;
+        record(&runs, &mut traces, &mut slots, t1, &mut out);
+        if runs.iter().any(|r| r.x.iter().any(|v| !v.is_finite())) {
+            out.diverged_at = Some(t1);
+            out.satisfied = false;
+            out.violation_time.get_or_insert(t1);
+            break;
+        }
+        let fired = switch(scn, &mut runs, &mut slots, k + 1);
+        if fired > 0 {
+            out.transitions += fired;
+            record(&runs, &mut traces, &mut slots, t1, &mut out);
+        }
+    }
+    out.traces = traces;
+    out
+}
+
+/// Take every agent's first enabled transition at grid index `k` (all guards
+/// and resets see the state before any jump). Returns how many fired.
+fn switch(scn: &Scenario, runs: &mut [AgentRun], slots: &mut [f64], k: usize) -> usize {
+    let lay = scn.layout();
+    slots[0] = k as f64 * scn.dt;
+    for (a, r) in runs.iter().enumerate() {
+        let off = lay.offset(a);
+        slots[off..off + r.x.len()].copy_from_slice(&r.x);
+    }
+    let mut fired = 0;
+    for (a, r) in runs.iter_mut().enumerate() {
+        let Some(tr) = scn
+            .transitions(a)
+            .iter()
+            .find(|tr| tr.from == r.mode && tr.guard.holds(slots))
+        else {
+            continue;
+        };
+        for (i, e) in &tr.reset {
+            r.x[*i] = e.eval_f64(slots);
+        }
+        r.mode = tr.to;
+        r.last_switch = k;
+        fired += 1;
+    }
+    fired
+}

@@ -1,0 +1,377 @@
+//! The reach tree of one initial partition: a node per set of agent modes,
+//! holding every agent's tube; children are mode transitions.
+//!
+//! A tube box *hits* a guard when the guard is true or unknown on it
+//! (interval evaluation), and every trajectory in it has switched once the
+//! guard is *true* on the whole box. For each run of consecutive hit boxes a
+//! child is made: its initial set is the hull of the reset applied (with
+//! interval arithmetic, sound for any reset expression) to the run's boxes,
+//! and since its members enter at different times across the run, the
+//! child's tubes are smeared over the run's length (exact for time-invariant
+//! dynamics). The parent's tubes end at the first box entirely inside a guard.
+//! Depth and node bounds keep the tree finite; hitting one makes the result
+//! `unknown`, never `safe`.
+
+use std::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
+
+use super::Scenario;
+use crate::expr::Truth;
+use crate::geom::{mix, BoxN, Interval};
+use crate::reach::{DryvrOptions, ModeReacher, ReachError, Tube};
+
+/// One agent's part of a node.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct NodeAgent {
+    /// Agent id.
+    pub agent: String,
+    /// Mode name.
+    pub mode: String,
+    /// Initial box at the node's start.
+    pub init: BoxN,
+    /// The tube.
+    pub boxes: Tube,
+}
+
+/// How a node's tubes end.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum NodeEnd {
+    /// At the horizon.
+    Horizon,
+    /// Every trajectory has taken a transition by `t`.
+    Switched {
+        /// End time of the last box.
+        t: f64,
+    },
+    /// A sample simulation became non-finite at `t`.
+    Diverged {
+        /// When.
+        t: f64,
+    },
+}
+
+/// The transition that created a node.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TransitionInfo {
+    /// Agent that switched.
+    pub agent: String,
+    /// Its previous mode.
+    pub from: String,
+    /// Its new mode.
+    pub to: String,
+    /// Window of switching times.
+    pub time: [f64; 2],
+}
+
+/// A node of the reach tree.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ReachNode {
+    /// Index in the tree.
+    pub id: usize,
+    /// Parent index.
+    pub parent: Option<usize>,
+    /// Number of transitions from the root.
+    pub depth: usize,
+    /// Entry-time window `[t0, t1]`.
+    pub start: [f64; 2],
+    /// Per-agent modes, initial boxes and tubes.
+    pub agents: Vec<NodeAgent>,
+    /// Child node indices.
+    pub children: Vec<usize>,
+    /// The transition into this node (none for the root).
+    pub transition: Option<TransitionInfo>,
+    /// How the tubes end.
+    pub end: NodeEnd,
+    /// The requirement on this node's boxes (`true`: all satisfy).
+    pub check: Truth,
+    /// Start of the first box that violates the requirement entirely.
+    pub violation_time: Option<f64>,
+}
+
+/// A reach tree with the facts its verdict rests on.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ReachTree {
+    /// Nodes in creation (breadth-first) order; node 0 is the root.
+    pub nodes: Vec<ReachNode>,
+    /// Why the tree is incomplete (a bound was hit), if it is.
+    pub incomplete: Option<String>,
+    /// Smallest number of simulations behind a tube.
+    pub samples: usize,
+    /// Random samples behind each tube.
+    pub random_samples: usize,
+    /// Number of tubes (one per agent and node).
+    pub tubes: usize,
+    /// Total sample simulations run.
+    pub simulations: usize,
+}
+
+impl ReachTree {
+    /// Number of transitions taken (edges).
+    pub fn transitions(&self) -> usize {
+        self.nodes.len().saturating_sub(1)
+    }
+
+    /// The three-valued requirement check over the whole tree.
+    pub fn check(&self) -> Truth {
+        let mut acc = Truth::True;
+        for n in &self.nodes {
+            if n.check == Truth::False {
+                return Truth::False;
+            }
+            acc = acc.and(n.check);
+        }
+        if self.incomplete.is_some()
+            || self
+                .nodes
+                .iter()
+                .any(|n| matches!(n.end, NodeEnd::Diverged { .. }))
+        {
+            acc = acc.and(Truth::Unknown);
+        }
+        acc
+    }
+}
+
+struct Pending {
+    parent: Option<usize>,
+    depth: usize,
+    modes: Vec<usize>,
+    k0: usize,
+    window: usize,
+    init: Vec<BoxN>,
+    transition: Option<TransitionInfo>,
+}
+
+/// Build the reach tree of `scn` from the initial boxes `init` (one per agent).
+pub fn reach_tree(
+    scn: &Scenario,
+    init: &[BoxN],
+    opts: &DryvrOptions,
+    seed: u64,
+) -> Result<ReachTree, ReachError> {
+    let n_agents = scn.agents.len();
+    let mut tree = ReachTree {
+        nodes: Vec::new(),
+        incomplete: None,
+        samples: usize::MAX,
+        random_samples: opts.random_count(),
+        tubes: 0,
+        simulations: 0,
+    };
+    let mut queue = VecDeque::from([Pending {
+        parent: None,
+        depth: 0,
+        modes: scn.init_modes().to_vec(),
+        k0: 0,
+        window: 0,
+        init: init.to_vec(),
+        transition: None,
+    }]);
+    let steps = scn.steps();
+    while let Some(p) = queue.pop_front() {
+        if tree.nodes.len() >= scn.limits.max_nodes {
+            tree.incomplete = Some(format!(
+                "the node bound ({}) was reached",
+                scn.limits.max_nodes
+            ));
+            break;
+        }
+        let id = tree.nodes.len();
+        let node_seed = mix(seed, id as u64);
+        let mut tubes = Vec::with_capacity(n_agents);
+        let mut diverged: Option<usize> = None;
+        for a in 0..n_agents {
+            let spec = &scn.agents[a];
+            let r = ModeReacher {
+                agent: spec.agent.as_ref(),
+                sensor: spec.sensor.as_ref(),
+                integrator: scn.integrator,
+                dt: scn.dt,
+                period_steps: scn.period_steps(a),
+                opts,
+            }
+            .reach(
+                p.modes[a],
+                &p.init[a],
+                p.k0,
+                steps,
+                mix(node_seed, a as u64),
+            )?;
+            tree.samples = tree.samples.min(r.samples);
+            tree.tubes += 1;
+            tree.simulations += r.simulations;
+            if let Some(k) = r.diverged_at {
+                diverged = Some(diverged.map_or(k, |d: usize| d.min(k)));
+            }
+            let mut tube = r.tube;
+            tube.smear(p.window);
+            tubes.push(tube);
+        }
+        let len = tubes.iter().map(Tube::len).min().unwrap_or(0);
+        let lay = scn.layout();
+        let joint = |k: usize| -> Vec<Interval> {
+            let mut s = vec![Interval::point(0.0); lay.len()];
+            let (t0, t1) = tubes[0].time(k);
+            s[0] = Interval::raw(t0, t1);
+            for (a, tube) in tubes.iter().enumerate() {
+                let off = lay.offset(a);
+                s[off..off + tube.dim()].copy_from_slice(&tube.intervals(k));
+            }
+            s
+        };
+        // Guard truth per (agent, transition) and box.
+        let mut hits: Vec<(usize, usize, Vec<Truth>)> = Vec::new();
+        let joints: Vec<Vec<Interval>> = (0..len).map(joint).collect();
+        for a in 0..n_agents {
+            for (j, tr) in scn.transitions(a).iter().enumerate() {
+                if tr.from == p.modes[a] {
+                    hits.push((a, j, joints.iter().map(|s| tr.guard.truth(s)).collect()));
+                }
+            }
+        }
+        let cut = hits
+            .iter()
+            .filter_map(|(_, _, t)| t.iter().position(|v| *v == Truth::True))
+            .min();
+        let keep = cut.map_or(len, |c| c + 1);
+        for t in &mut tubes {
+            t.truncate(keep);
+        }
+        // Requirement on the kept boxes.
+        let req = scn.bound_requirement();
+        let mut check = Truth::True;
+        let mut violation_time = None;
+        for s in joints.iter().take(keep) {
+            let v = req.check_box(s);
+            if v == Truth::False && violation_time.is_none() {
+                violation_time = Some(s[0].lo);
+            }
+            check = check.and(v);
+        }
+        if violation_time.is_some() {
+            check = Truth::False;
+        }
+        let end = match (cut, diverged) {
+            (Some(c), _) => NodeEnd::Switched { t: joints[c][0].hi },
+            (None, Some(k)) => NodeEnd::Diverged {
+                t: k as f64 * scn.dt,
+            },
+            (None, None) => NodeEnd::Horizon,
+        };
+        // Children: one per run of consecutive hit boxes of each transition.
+        for (a, j, truth) in &hits {
+            let tr = &scn.transitions(*a)[*j];
+            let mut chunks: Vec<(usize, usize)> = Vec::new();
+            let mut k = 0;
+            while k < keep {
+                if truth[k] == Truth::False {
+                    k += 1;
+                    continue;
+                }
+                let run_start = k;
+                while k + 1 < keep && truth[k + 1] != Truth::False {
+                    k += 1;
+                }
+                let run_end = k;
+                k += 1;
+                chunks.extend(
+                    (run_start..=run_end)
+                        .step_by(scn.limits.max_window)
+                        .map(|a| (a, (a + scn.limits.max_window - 1).min(run_end))),
+                );
+            }
+            for &(ks, ke) in &chunks {
+                if p.depth + 1 > scn.limits.max_depth {
+                    tree.incomplete = Some(format!(
+                        "the transition depth bound ({}) was reached",
+                        scn.limits.max_depth
+                    ));
+                    continue;
+                }
+                let child_init: Vec<BoxN> = (0..n_agents)
+                    .map(|b| {
+                        let mut ivs: Option<Vec<Interval>> = None;
+                        for s in &joints[ks..=ke] {
+                            let off = lay.offset(b);
+                            let mut x: Vec<Interval> = s[off..off + p.init[b].dim()].to_vec();
+                            if b == *a {
+                                for (i, e) in &tr.reset {
+                                    x[*i] = e.eval_interval(s);
+                                }
+                            }
+                            ivs = Some(match ivs {
+                                None => x,
+                                Some(h) => h.iter().zip(&x).map(|(u, v)| u.hull(v)).collect(),
+                            });
+                        }
+                        p.init[b]
+                            .with_intervals(ivs.expect("non-empty run"))
+                            .expect("same dimension")
+                    })
+                    .collect();
+                if child_init.iter().any(|b| {
+                    b.intervals()
+                        .iter()
+                        .any(|i| i.is_nan() || !i.lo.is_finite() || !i.hi.is_finite())
+                }) {
+                    tree.incomplete = Some(format!(
+                        "the reset of transition {} -> {} of agent '{}' gave an unbounded set",
+                        mode_name(scn, *a, tr.from),
+                        mode_name(scn, *a, tr.to),
+                        scn.agents[*a].id
+                    ));
+                    continue;
+                }
+                let mut modes = p.modes.clone();
+                modes[*a] = tr.to;
+                queue.push_back(Pending {
+                    parent: Some(id),
+                    depth: p.depth + 1,
+                    modes,
+                    k0: p.k0 + ks,
+                    window: ke - ks + 1,
+                    init: child_init,
+                    transition: Some(TransitionInfo {
+                        agent: scn.agents[*a].id.clone(),
+                        from: mode_name(scn, *a, tr.from),
+                        to: mode_name(scn, *a, tr.to),
+                        time: [joints[ks][0].lo, joints[ke][0].hi],
+                    }),
+                });
+            }
+        }
+        if let Some(parent) = p.parent {
+            tree.nodes[parent].children.push(id);
+        }
+        let start_t = p.k0 as f64 * scn.dt;
+        tree.nodes.push(ReachNode {
+            id,
+            parent: p.parent,
+            depth: p.depth,
+            start: [start_t, start_t + p.window as f64 * scn.dt],
+            agents: (0..n_agents)
+                .map(|a| NodeAgent {
+                    agent: scn.agents[a].id.clone(),
+                    mode: mode_name(scn, a, p.modes[a]),
+                    init: p.init[a].clone(),
+                    boxes: tubes[a].clone(),
+                })
+                .collect(),
+            children: Vec::new(),
+            transition: p.transition,
+            end,
+            check,
+            violation_time,
+        });
+    }
+    if tree.samples == usize::MAX {
+        tree.samples = 0;
+    }
+    Ok(tree)
+}
+
+fn mode_name(scn: &Scenario, a: usize, m: usize) -> String {
+    scn.agents[a].agent.mode_names()[m].clone()
+}

@@ -1,0 +1,17 @@
+//! Versa: simulation-based reachability for hybrid, vision-in-the-loop
+//! control systems.
+//!
+//! The engine computes DryVR-style reach tubes of closed-loop, multi-agent
+//! hybrid systems (agents plug in as [`agents::Agent`], sensors as
+//! [`sensors::Sensor`]), follows mode transitions through a reach tree, checks
+//! requirements with interval arithmetic, and refines the initial set on
+//! unknown verdicts. Every result states its [`reach::Guarantee`].
+#![warn(missing_docs)]
+
+pub mod agents;
+pub mod analysis;
+pub mod expr;
+pub mod geom;
+pub mod hybrid;
+pub mod reach;
+pub mod sensors;

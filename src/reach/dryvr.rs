@@ -1,0 +1,343 @@
+//! DryVR-style discrepancy: bloat a centre simulation by sensitivities
+//! estimated from sample simulations.
+//!
+//! For each dimension `j` and grid time `t_k` the bloat `df_j(t_k)` is the
+//! larger of two estimates:
+//!
+//! * the DryVR pairwise estimate: over every pair of sampled traces,
+//!   `|x_a,j(t_k) − x_b,j(t_k)| / ‖(x_a(0) − x_b(0)) ⊘ ρ‖_∞` (ρ the initial
+//!   radii, zeros replaced by 1), which is `r_j · s_j(t_k)` in Verse's terms;
+//! * (with axis samples) the sensitivity-matrix estimate
+//!   `Σ_i |x_j(t_k; c + r_i e_i) − x_j(t_k; c − r_i e_i)| / 2`, which is exact
+//!   for linear flows and captures the corner-to-corner growth that random
+//!   pairs miss.
+//!
+//! `Pointwise` uses `df` as it is (Verse's `PW`); `PiecewiseExp` replaces
+//! `ln(df_j/ρ_j)` by its upper convex hull over time (Verse's `GLOBAL`), which
+//! bounds every sampled sensitivity by a piecewise exponential. At `t_0` the
+//! bloat is the initial radius exactly. A zero-width dimension is bloated in
+//! absolute units, so other dimensions' effect on it is kept. Box `k` is the
+//! hull of `c ± df` at both ends of `[t_k, t_{k+1}]` and of every sampled
+//! trace at both ends, so every training trace lies in the tube by construction.
+
+use serde::{Deserialize, Serialize};
+
+use crate::geom::{BoxN, Rng};
+
+/// The bloating function fitted to the sensitivities.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Bloat {
+    /// Upper convex hull of log-sensitivity over time (Verse `GLOBAL`).
+    #[default]
+    PiecewiseExp,
+    /// The sensitivity at each time (Verse `PW`).
+    Pointwise,
+}
+
+/// Settings of the DryVR reach method.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DryvrOptions {
+    /// Bloating function.
+    pub bloat: Bloat,
+    /// Uniformly random initial points (besides the centre and axis points).
+    pub random_samples: usize,
+    /// Also simulate `c ± r_i e_i` for every non-degenerate dimension and use
+    /// the sensitivity-matrix estimate.
+    pub axis_samples: bool,
+    /// Also simulate the box's corners when there are at most this many (0: never).
+    pub corner_limit: usize,
+    /// Multiply every bloat by this factor (≥ 1).
+    pub factor: f64,
+    /// When set with `delta`, `random_samples` is raised to `⌈ln(1/δ)/ε⌉`.
+    pub epsilon: Option<f64>,
+    /// See `epsilon`.
+    pub delta: Option<f64>,
+}
+
+impl Default for DryvrOptions {
+    fn default() -> Self {
+        DryvrOptions {
+            bloat: Bloat::PiecewiseExp,
+            random_samples: 10,
+            axis_samples: true,
+            corner_limit: 16,
+            factor: 1.0,
+            epsilon: None,
+            delta: None,
+        }
+    }
+}
+
+impl DryvrOptions {
+    /// Verse's own configuration: centre plus 10 random points, pairwise estimate only.
+    pub fn verse(bloat: Bloat) -> DryvrOptions {
+        DryvrOptions {
+            bloat,
+            random_samples: 10,
+            axis_samples: false,
+            corner_limit: 0,
+            factor: 1.0,
+            epsilon: None,
+            delta: None,
+        }
+    }
+
+    /// Number of random samples, after the (ε, δ) rule.
+    pub fn random_count(&self) -> usize {
+        match (self.epsilon, self.delta) {
+            (Some(e), Some(d)) => self
+                .random_samples
+                .max(((1.0 / d).ln() / e).ceil() as usize),
+            _ => self.random_samples,
+        }
+    }
+
+    /// Check the settings; the message names the bad one.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.factor.is_finite() && self.factor >= 1.0) {
+            return Err(format!("factor must be >= 1, got {}", self.factor));
+        }
+        if let Some(e) = self.epsilon {
+            if !(e > 0.0 && e < 1.0) {
+                return Err(format!("epsilon must be in (0, 1), got {e}"));
+            }
+        }
+        if let Some(d) = self.delta {
+            if !(d > 0.0 && d < 1.0) {
+                return Err(format!("delta must be in (0, 1), got {d}"));
+            }
+        }
+        if self.epsilon.is_some() != self.delta.is_some() {
+            return Err("epsilon and delta must be given together".into());
+        }
+        Ok(())
+    }
+}
+
+/// The initial points to simulate: index 0 is the centre.
+#[derive(Clone, Debug)]
+pub struct SamplePlan {
+    /// Initial points.
+    pub points: Vec<Vec<f64>>,
+    /// `(dimension, index of c + r e_i, index of c − r e_i)`.
+    pub axis_pairs: Vec<(usize, usize, usize)>,
+}
+
+/// Choose the initial points for a box.
+pub fn sample_plan(init: &BoxN, opts: &DryvrOptions, rng: &mut Rng) -> SamplePlan {
+    let c = init.centre();
+    let r = init.radius();
+    let mut points = vec![c.clone()];
+    let mut axis_pairs = Vec::new();
+    if opts.axis_samples {
+        for i in 0..c.len() {
+            if r[i] > 0.0 {
+                let mut p = c.clone();
+                let mut m = c.clone();
+                p[i] = init.get(i).hi;
+                m[i] = init.get(i).lo;
+                axis_pairs.push((i, points.len(), points.len() + 1));
+                points.push(p);
+                points.push(m);
+            }
+        }
+    }
+    if opts.corner_limit > 0 {
+        if let Some(v) = init.vertices(opts.corner_limit) {
+            if v.len() > 1 {
+                points.extend(v);
+            }
+        }
+    }
+    for _ in 0..opts.random_count() {
+        points.push(init.sample_uniform(rng));
+    }
+    SamplePlan { points, axis_pairs }
+}
+
+const SENS_FLOOR: f64 = 1e-6;
+const DIST_EPS: f64 = 1e-10;
+
+/// The bloat `df` (flat, `steps × n`) from sampled traces (each flat, `steps × n`, trace 0 the centre).
+pub fn bloat(
+    traces: &[Vec<f64>],
+    n: usize,
+    radii: &[f64],
+    axis_pairs: &[(usize, usize, usize)],
+    opts: &DryvrOptions,
+) -> Vec<f64> {
+    let steps = traces[0].len() / n;
+    let rho: Vec<f64> = radii
+        .iter()
+        .map(|&r| if r > 0.0 { r } else { 1.0 })
+        .collect();
+    let mut df = vec![0.0; steps * n];
+    // Pairwise estimate.
+    for a in 0..traces.len() {
+        for b in a + 1..traces.len() {
+            let (ta, tb) = (&traces[a], &traces[b]);
+            let cheb = (0..n)
+                .map(|i| (ta[i] - tb[i]).abs() / rho[i])
+                .fold(0.0, f64::max)
+                + DIST_EPS;
+            let inv = 1.0 / cheb;
+            for (d, (xa, xb)) in df.iter_mut().zip(ta.iter().zip(tb)).skip(n) {
+                let v = (xa - xb).abs() * inv;
+                if v > *d {
+                    *d = v;
+                }
+            }
+        }
+    }
+    // Sensitivity-matrix estimate.
+    if !axis_pairs.is_empty() {
+        let mut sum = vec![0.0; steps * n];
+        for &(_, p, m) in axis_pairs {
+            for (s, (xp, xm)) in sum.iter_mut().zip(traces[p].iter().zip(&traces[m])).skip(n) {
+                *s += 0.5 * (xp - xm).abs();
+            }
+        }
+        for (d, s) in df.iter_mut().zip(&sum) {
+            *d = d.max(*s);
+        }
+    }
+    // The initial set is known exactly.
+    df[..n].copy_from_slice(&radii[..n]);
+    if opts.bloat == Bloat::PiecewiseExp && steps > 1 {
+        let times: Vec<f64> = (0..steps).map(|k| k as f64).collect();
+        let mut col = vec![0.0; steps];
+        for j in 0..n {
+            for k in 0..steps {
+                col[k] = (df[k * n + j] / rho[j]).max(SENS_FLOOR).ln();
+            }
+            let start = if radii[j] > 0.0 { 0 } else { 1 };
+            let fitted = upper_hull_eval(&times[start..], &col[start..]);
+            for (k, y) in fitted.into_iter().enumerate() {
+                df[(k + start) * n + j] = rho[j] * y.exp();
+            }
+        }
+    }
+    if opts.factor != 1.0 {
+        for d in df.iter_mut().skip(n) {
+            *d *= opts.factor;
+        }
+    }
+    df
+}
+
+/// Evaluate the upper convex hull of the points `(x_k, y_k)` (x increasing) at every `x_k`.
+fn upper_hull_eval(x: &[f64], y: &[f64]) -> Vec<f64> {
+    let mut hull: Vec<usize> = Vec::with_capacity(x.len());
+    for k in 0..x.len() {
+        while hull.len() >= 2 {
+            let (a, b) = (hull[hull.len() - 2], hull[hull.len() - 1]);
+            // Drop b when it lies on or below the segment a → k.
+            let cross = (x[b] - x[a]) * (y[k] - y[a]) - (y[b] - y[a]) * (x[k] - x[a]);
+            if cross >= 0.0 {
+                hull.pop();
+            } else {
+                break;
+            }
+        }
+        hull.push(k);
+    }
+    let mut out = vec![0.0; x.len()];
+    for w in hull.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let slope = (y[b] - y[a]) / (x[b] - x[a]);
+        for k in a..=b {
+            out[k] = (y[a] + slope * (x[k] - x[a])).max(y[k]);
+        }
+    }
+    if hull.len() == 1 {
+        out[0] = y[0];
+    }
+    out
+}
+
+/// Tube boxes (flat lo/hi, `(steps − 1) × n`) from the centre trace, the bloat
+/// and all sampled traces.
+pub fn boxes(traces: &[Vec<f64>], df: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+    let c = &traces[0];
+    let steps = c.len() / n;
+    let mut lo = vec![0.0; (steps - 1) * n];
+    let mut hi = vec![0.0; (steps - 1) * n];
+    // Pointwise hulls at the grid instants first.
+    let mut plo: Vec<f64> = c.iter().zip(df).map(|(x, d)| x - d).collect();
+    let mut phi: Vec<f64> = c.iter().zip(df).map(|(x, d)| x + d).collect();
+    for tr in &traces[1..] {
+        for ((l, h), &v) in plo.iter_mut().zip(phi.iter_mut()).zip(tr) {
+            *l = l.min(v);
+            *h = h.max(v);
+        }
+    }
+    for k in 0..steps - 1 {
+        for j in 0..n {
+            let (a, b) = (k * n + j, (k + 1) * n + j);
+            lo[a] = plo[a].min(plo[b]);
+            hi[a] = phi[a].max(phi[b]);
+        }
+    }
+    (lo, hi)
+}
+
+/// The box at the last grid instant (the set reached at the end), flat lo/hi.
+pub fn end_box(traces: &[Vec<f64>], df: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+    let c = &traces[0];
+    let off = c.len() - n;
+    let mut lo: Vec<f64> = (0..n).map(|j| c[off + j] - df[off + j]).collect();
+    let mut hi: Vec<f64> = (0..n).map(|j| c[off + j] + df[off + j]).collect();
+    for tr in &traces[1..] {
+        for j in 0..n {
+            lo[j] = lo[j].min(tr[off + j]);
+            hi[j] = hi[j].max(tr[off + j]);
+        }
+    }
+    (lo, hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn upper_hull_bounds_points() {
+        let x: Vec<f64> = (0..8).map(|k| k as f64).collect();
+        let y = [0.0, -1.0, 0.5, -2.0, 0.2, 1.0, -0.3, 0.0];
+        let h = upper_hull_eval(&x, &y);
+        for k in 0..8 {
+            assert!(h[k] >= y[k] - 1e-12, "{k}: {} < {}", h[k], y[k]);
+        }
+        // Hull vertices are the data there.
+        assert_eq!(h[0], 0.0);
+        assert_eq!(h[5], 1.0);
+        // Concave: second differences are <= 0.
+        for k in 1..7 {
+            assert!(h[k + 1] - 2.0 * h[k] + h[k - 1] <= 1e-12);
+        }
+    }
+
+    #[test]
+    fn linear_coupling_is_exact_with_axis_samples() {
+        // x1(t) = x1(0) + t x2(0), x2 constant: 2 dims, 2 grid points (t = 0, 5).
+        let init = BoxN::from_bounds(&[("a", -0.4, 0.4), ("b", -0.4, 0.4)]).unwrap();
+        let opts = DryvrOptions {
+            random_samples: 0,
+            corner_limit: 0,
+            bloat: Bloat::Pointwise,
+            ..DryvrOptions::default()
+        };
+        let mut rng = crate::geom::rng_for(0, 0);
+        let plan = sample_plan(&init, &opts, &mut rng);
+        let traces: Vec<Vec<f64>> = plan
+            .points
+            .iter()
+            .map(|p| vec![p[0], p[1], p[0] + 5.0 * p[1], p[1]])
+            .collect();
+        let df = bloat(&traces, 2, &init.radius(), &plan.axis_pairs, &opts);
+        assert!((df[2] - 2.4).abs() < 1e-9, "{df:?}");
+        assert!((df[3] - 0.4).abs() < 1e-9);
+    }
+}

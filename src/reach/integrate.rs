@@ -1,0 +1,290 @@
+//! Integrators: fixed-step RK4 and adaptive Dormand–Prince RK45, both
+//! advancing a plant by one analysis step with the input held.
+
+use serde::{Deserialize, Serialize};
+
+use crate::agents::{Agent, TimeModel};
+
+/// How a continuous plant is integrated over one analysis step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Integrator {
+    /// Classical fourth-order Runge–Kutta with `substeps` equal steps per analysis step.
+    Rk4 {
+        /// Steps per analysis step (≥ 1).
+        #[serde(default = "one")]
+        substeps: usize,
+    },
+    /// Adaptive Dormand–Prince 5(4) with error control, output on the analysis grid.
+    Rk45 {
+        /// Relative tolerance.
+        #[serde(default = "default_rtol")]
+        rtol: f64,
+        /// Absolute tolerance.
+        #[serde(default = "default_atol")]
+        atol: f64,
+    },
+}
+
+fn one() -> usize {
+    1
+}
+fn default_rtol() -> f64 {
+    1e-8
+}
+fn default_atol() -> f64 {
+    1e-10
+}
+
+impl Default for Integrator {
+    fn default() -> Self {
+        Integrator::Rk45 {
+            rtol: default_rtol(),
+            atol: default_atol(),
+        }
+    }
+}
+
+impl Integrator {
+    /// Check the settings; the message names the bad one.
+    pub fn validate(&self) -> Result<(), String> {
+        match *self {
+            Integrator::Rk4 { substeps: 0 } => Err("integrator.substeps must be at least 1".into()),
+            Integrator::Rk45 { rtol, atol }
+                if !(rtol.is_finite() && rtol > 0.0 && atol.is_finite() && atol > 0.0) =>
+            {
+                Err(format!(
+                    "integrator.rtol and integrator.atol must be positive (got {rtol}, {atol})"
+                ))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Advances one agent's plant; owns the scratch space so stepping allocates nothing.
+pub struct Stepper<'a> {
+    agent: &'a dyn Agent,
+    integrator: Integrator,
+    k: [Vec<f64>; 7],
+    tmp: Vec<f64>,
+    next: Vec<f64>,
+    /// Last accepted RK45 step, reused as the next trial step.
+    h_last: f64,
+}
+
+const C: [f64; 6] = [0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
+const A: [&[f64]; 6] = [
+    &[0.2],
+    &[3.0 / 40.0, 9.0 / 40.0],
+    &[44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0],
+    &[
+        19372.0 / 6561.0,
+        -25360.0 / 2187.0,
+        64448.0 / 6561.0,
+        -212.0 / 729.0,
+    ],
+    &[
+        9017.0 / 3168.0,
+        -355.0 / 33.0,
+        46732.0 / 5247.0,
+        49.0 / 176.0,
+        -5103.0 / 18656.0,
+    ],
+    &[
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+    ],
+];
+/// Fifth- minus fourth-order weights (the embedded error estimate).
+const E: [f64; 7] = [
+    71.0 / 57600.0,
+    0.0,
+    -71.0 / 16695.0,
+    71.0 / 1920.0,
+    -17253.0 / 339200.0,
+    22.0 / 525.0,
+    -1.0 / 40.0,
+];
+
+impl<'a> Stepper<'a> {
+    /// A stepper for `agent` with `integrator`.
+    pub fn new(agent: &'a dyn Agent, integrator: Integrator) -> Stepper<'a> {
+        let n = agent.state_names().len();
+        Stepper {
+            agent,
+            integrator,
+            k: std::array::from_fn(|_| vec![0.0; n]),
+            tmp: vec![0.0; n],
+            next: vec![0.0; n],
+            h_last: f64::INFINITY,
+        }
+    }
+
+    /// Advance `x` from `t` to `t + dt` in `mode` with input `u` held.
+    /// On failure (step size collapse or a non-finite state) `x` is filled with NaN.
+    pub fn advance(&mut self, mode: usize, t: f64, dt: f64, x: &mut [f64], u: &[f64]) {
+        match self.agent.time_model() {
+            TimeModel::Discrete => {
+                self.agent.step(mode, t, x, u, dt, &mut self.next);
+                x.copy_from_slice(&self.next);
+            }
+            TimeModel::Continuous => match self.integrator {
+                Integrator::Rk4 { substeps } => {
+                    let h = dt / substeps.max(1) as f64;
+                    for s in 0..substeps.max(1) {
+                        self.rk4(mode, t + s as f64 * h, h, x, u);
+                    }
+                }
+                Integrator::Rk45 { rtol, atol } => self.rk45(mode, t, dt, x, u, rtol, atol),
+            },
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            x.fill(f64::NAN);
+        }
+    }
+
+    fn rk4(&mut self, mode: usize, t: f64, h: f64, x: &mut [f64], u: &[f64]) {
+        let a = self.agent;
+        let [k1, k2, k3, k4, ..] = &mut self.k;
+        let tmp = &mut self.tmp;
+        a.derivative(mode, t, x, u, k1);
+        for i in 0..x.len() {
+            tmp[i] = x[i] + 0.5 * h * k1[i];
+        }
+        a.derivative(mode, t + 0.5 * h, tmp, u, k2);
+        for i in 0..x.len() {
+            tmp[i] = x[i] + 0.5 * h * k2[i];
+        }
+        a.derivative(mode, t + 0.5 * h, tmp, u, k3);
+        for i in 0..x.len() {
+            tmp[i] = x[i] + h * k3[i];
+        }
+        a.derivative(mode, t + h, tmp, u, k4);
+        for i in 0..x.len() {
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+    }
+
+    #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+    fn rk45(
+        &mut self,
+        mode: usize,
+        t0: f64,
+        dt: f64,
+        x: &mut [f64],
+        u: &[f64],
+        rtol: f64,
+        atol: f64,
+    ) {
+        let a = self.agent;
+        let n = x.len();
+        let t_end = t0 + dt;
+        let mut t = t0;
+        let mut h = self.h_last.min(dt);
+        let h_min = 1e-13 * (t_end.abs() + dt);
+        a.derivative(mode, t, x, u, &mut self.k[0]);
+        let mut steps = 0usize;
+        while t < t_end {
+            steps += 1;
+            if steps > 100_000 || h < h_min {
+                x.fill(f64::NAN);
+                return;
+            }
+            let last = t + h >= t_end - 1e-12 * dt;
+            if last {
+                h = t_end - t;
+            }
+            for s in 0..6 {
+                for i in 0..n {
+                    let mut acc = x[i];
+                    for (j, aij) in A[s].iter().enumerate() {
+                        acc += h * aij * self.k[j][i];
+                    }
+                    self.tmp[i] = acc;
+                }
+                if s == 5 {
+                    self.next.copy_from_slice(&self.tmp);
+                }
+                let (_, tail) = self.k.split_at_mut(s + 1);
+                a.derivative(mode, t + C[s] * h, &self.tmp, u, &mut tail[0]);
+            }
+            // Error norm: max over components, scaled by the tolerances.
+            let mut err: f64 = 0.0;
+            for i in 0..n {
+                let mut e = 0.0;
+                for (j, ej) in E.iter().enumerate() {
+                    e += ej * self.k[j][i];
+                }
+                let sc = atol + rtol * x[i].abs().max(self.next[i].abs());
+                err = err.max((h * e).abs() / sc);
+            }
+            if !err.is_finite() {
+                h *= 0.25;
+                continue;
+            }
+            let factor = if err == 0.0 {
+                5.0
+            } else {
+                (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
+            };
+            if err <= 1.0 {
+                t = if last { t_end } else { t + h };
+                x.copy_from_slice(&self.next);
+                // First-same-as-last: the seventh stage is the next first stage.
+                let (first, rest) = self.k.split_at_mut(1);
+                first[0].copy_from_slice(&rest[5]);
+                if !last {
+                    self.h_last = h * factor;
+                }
+            }
+            h *= factor;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Rot(Vec<String>);
+    impl Agent for Rot {
+        fn kind(&self) -> &str {
+            "rot"
+        }
+        fn state_names(&self) -> &[String] {
+            &self.0
+        }
+        fn derivative(&self, _m: usize, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
+            dx[0] = -x[1];
+            dx[1] = x[0];
+        }
+    }
+
+    fn check(integ: Integrator, tol: f64) {
+        let a = Rot(vec!["a".into(), "b".into()]);
+        let mut s = Stepper::new(&a, integ);
+        let mut x = [1.0, 0.0];
+        let dt = 0.05;
+        for k in 0..200 {
+            s.advance(0, k as f64 * dt, dt, &mut x, &[]);
+        }
+        let t: f64 = 10.0;
+        assert!((x[0] - t.cos()).abs() < tol, "{x:?}");
+        assert!((x[1] - t.sin()).abs() < tol, "{x:?}");
+    }
+
+    #[test]
+    fn rk4_matches_rotation() {
+        check(Integrator::Rk4 { substeps: 1 }, 1e-6);
+    }
+
+    #[test]
+    fn rk45_matches_rotation() {
+        check(Integrator::default(), 1e-7);
+    }
+}

@@ -1,0 +1,32 @@
+//! Reachability: integrators, traces, DryVR discrepancy, tubes, the
+//! sampled-data closed loop and requirement checks.
+
+pub mod closed_loop;
+pub mod dryvr;
+mod guarantee;
+pub mod integrate;
+pub mod requirement;
+mod tube;
+
+pub use closed_loop::{ModeReach, ModeReacher};
+pub use dryvr::{Bloat, DryvrOptions};
+pub use guarantee::Guarantee;
+pub use integrate::{Integrator, Stepper};
+pub use requirement::{BoundRequirement, Requirement, RequirementItem, TimedBox};
+pub use tube::{Tube, TubeBox};
+
+use thiserror::Error;
+
+use crate::sensors::SensorError;
+
+/// Errors from computing a tube.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum ReachError {
+    /// The sensor cannot be used this way.
+    #[error(transparent)]
+    Sensor(#[from] SensorError),
+    /// The settings are inconsistent.
+    #[error("{0}")]
+    Invalid(String),
+}

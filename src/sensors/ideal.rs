@@ -1,0 +1,37 @@
+//! The ideal sensor: `y = x`.
+
+use super::{Sensor, SensorError};
+use crate::geom::{Interval, Rng};
+
+/// Observes the true state exactly.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Ideal;
+
+impl Sensor for Ideal {
+    fn kind(&self) -> &str {
+        "ideal"
+    }
+
+    fn observe(
+        &self,
+        _t: f64,
+        x: &[f64],
+        _rng: &mut Rng,
+        y: &mut [f64],
+    ) -> Result<(), SensorError> {
+        y.copy_from_slice(x);
+        Ok(())
+    }
+
+    fn observe_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        Ok(x.to_vec())
+    }
+
+    fn error_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        Ok(vec![Interval::point(0.0); x.len()])
+    }
+
+    fn is_exact(&self) -> bool {
+        true
+    }
+}

@@ -1,0 +1,103 @@
+//! Sensors: how a controller sees the state.
+//!
+//! A sensor has point semantics ([`Sensor::observe`]: one observation of one
+//! state, possibly random) and, where it has them, set semantics
+//! ([`Sensor::observe_set`]: a box enclosing every possible observation of
+//! every state in a box). A sensor without set semantics (a real perception
+//! pipeline) says so with [`SensorError::NoSetSemantics`], never a guess.
+
+mod ideal;
+mod noisy;
+
+pub use ideal::Ideal;
+pub use noisy::NoisyBox;
+
+use thiserror::Error;
+
+use crate::geom::{Interval, Rng};
+
+/// Errors from a sensor.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum SensorError {
+    /// The sensor cannot enclose its observations of a set.
+    #[error("sensor '{0}' has no set semantics: use a perception contract to verify with it")]
+    NoSetSemantics(String),
+    /// The sensor was configured for a different state dimension.
+    #[error("sensor '{sensor}' expects {expected} state dimensions, got {got}")]
+    Dimension {
+        /// Sensor kind.
+        sensor: String,
+        /// Configured dimension.
+        expected: usize,
+        /// Dimension given.
+        got: usize,
+    },
+    /// The sensor failed (e.g. a pipeline error).
+    #[error("sensor '{sensor}' failed: {message}")]
+    Failed {
+        /// Sensor kind.
+        sensor: String,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// A sensor: maps the true state to the observed state (same dimensions).
+///
+/// # Example
+///
+/// ```
+/// use versa::geom::{Interval, Rng};
+/// use versa::sensors::{Sensor, SensorError};
+///
+/// /// Observes every state scaled by a gain in [0.9, 1.1] (a set-valued sensor).
+/// struct Gain;
+///
+/// impl Sensor for Gain {
+///     fn kind(&self) -> &str { "gain" }
+///     fn observe(&self, _t: f64, x: &[f64], _rng: &mut Rng, y: &mut [f64]) -> Result<(), SensorError> {
+///         y.copy_from_slice(x);
+///         Ok(())
+///     }
+///     fn observe_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+///         Ok(x.iter().map(|&i| i * Interval::raw(0.9, 1.1)).collect())
+///     }
+/// }
+///
+/// let y = Gain.observe_set(0.0, &[Interval::raw(1.0, 2.0)]).unwrap();
+/// assert!(y[0].lo <= 0.9 && y[0].hi >= 2.2);
+/// ```
+pub trait Sensor: Send + Sync {
+    /// Kind name, used in messages and results.
+    fn kind(&self) -> &str;
+
+    /// One observation `y` of the state `x` at time `t` (random draws from `rng`).
+    fn observe(&self, t: f64, x: &[f64], rng: &mut Rng, y: &mut [f64]) -> Result<(), SensorError>;
+
+    /// A box enclosing every observation of every state in the box `x`.
+    fn observe_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError>;
+
+    /// The observation without error, `ĥ(x)` (default: the state itself).
+    /// Together with [`Sensor::error_set`] it gives the error form of the set
+    /// semantics, `y = ĥ(x) + e`, that the reach engine uses.
+    fn nominal(&self, t: f64, x: &[f64], y: &mut [f64]) {
+        let _ = t;
+        y.copy_from_slice(x);
+    }
+
+    /// A box `E` with `y − ĥ(x) ∈ E` for every state `x` in the box and every
+    /// observation `y` of it. The default derives it from
+    /// [`Sensor::observe_set`] as `Y − X`, which is sound but loses the
+    /// correlation between state and observation; sensors override it.
+    fn error_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        let y = self.observe_set(t, x)?;
+        Ok(y.iter().zip(x).map(|(&y, &x)| y - x).collect())
+    }
+
+    /// True when `observe` is a deterministic function of the state alone, so
+    /// the closed loop is a deterministic system and can be reached as one.
+    fn is_exact(&self) -> bool {
+        false
+    }
+}

@@ -1,0 +1,186 @@
+//! Every seeded random simulation from the initial set lies inside the
+//! computed tubes (1,000 runs per system), for Van der Pol, the ARCH
+//! quadrotor, a linear system with a known solution and a hybrid bouncing ball.
+
+mod common;
+
+use std::sync::Arc;
+
+use common::{bouncing_ball, points_inside, runs_inside, spec};
+use versa::agents::{ArchQuadrotor, ExprAgent, ExprAgentSpec, ExprModeSpec, VanDerPol};
+use versa::analysis::{simulate, verify, SimulateOptions, Verdict, VerifyOptions};
+use versa::geom::BoxN;
+use versa::hybrid::Scenario;
+use versa::reach::{Bloat, DryvrOptions};
+
+const RUNS: usize = 1000;
+
+fn check_all_inside(scn: &Scenario, name: &str) -> versa::analysis::VerifyResult {
+    let mut res = None;
+    for bloat in [Bloat::PiecewiseExp, Bloat::Pointwise] {
+        res = Some(check_inside_with(
+            scn,
+            &format!("{name} ({bloat:?})"),
+            bloat,
+        ));
+    }
+    res.unwrap()
+}
+
+fn check_inside_with(scn: &Scenario, name: &str, bloat: Bloat) -> versa::analysis::VerifyResult {
+    let opts = VerifyOptions {
+        max_refinements: 0,
+        dryvr: DryvrOptions {
+            bloat,
+            ..DryvrOptions::default()
+        },
+        ..VerifyOptions::default()
+    };
+    let res = verify(scn, &opts).unwrap();
+    let sims = simulate(
+        scn,
+        &SimulateOptions {
+            runs: RUNS,
+            seed: Some(12345),
+        },
+    );
+    let (inside, total) = points_inside(&res, &sims.runs, scn.dt);
+    let runs_in = runs_inside(&res, &sims.runs, scn.dt);
+    eprintln!(
+        "{name}: {runs_in}/{RUNS} runs ({:.4} % of {total} points) inside the tubes; {} nodes",
+        100.0 * inside as f64 / total as f64,
+        res.stats.nodes
+    );
+    assert_eq!(runs_in, RUNS, "{name}: runs outside the tube");
+    assert_eq!(inside, total);
+    res
+}
+
+#[test]
+fn vanderpol_simulations_lie_in_tube() {
+    let init = BoxN::from_bounds(&[("x", 1.25, 1.55), ("y", 2.35, 2.45)]).unwrap();
+    let scn = Scenario::builder("vanderpol")
+        .agent(spec("osc", Arc::new(VanDerPol::new(1.0)), "default", init))
+        .horizon(7.0)
+        .dt(0.01)
+        .build()
+        .unwrap();
+    check_all_inside(&scn, "vanderpol");
+}
+
+#[test]
+fn quadrotor_simulations_lie_in_tube() {
+    let mut b: Vec<(String, f64, f64)> = (1..=12)
+        .map(|i| {
+            let r = if i <= 6 { 0.4 } else { 0.0 };
+            (format!("x{i}"), -r, r)
+        })
+        .collect();
+    b[2] = ("x3".into(), -0.4, 0.4);
+    let refs: Vec<(&str, f64, f64)> = b.iter().map(|(n, l, h)| (n.as_str(), *l, *h)).collect();
+    let init = BoxN::from_bounds(&refs).unwrap();
+    let scn = Scenario::builder("quad")
+        .agent(spec(
+            "quad",
+            Arc::new(ArchQuadrotor::new(1.0)),
+            "default",
+            init,
+        ))
+        .horizon(5.0)
+        .dt(0.01)
+        .build()
+        .unwrap();
+    check_all_inside(&scn, "quadrotor");
+}
+
+/// `ẋ = A x` with `A = [[-0.5, 2], [-2, -0.5]]`: `x(t) = e^{-t/2} R(-2t) x0`.
+fn linear_scenario() -> Scenario {
+    let s = |a: &str, b: &str| (a.to_string(), b.to_string());
+    let agent = ExprAgent::new(&ExprAgentSpec {
+        states: vec!["a".into(), "b".into()],
+        params: vec![],
+        modes: vec![ExprModeSpec {
+            name: "default".into(),
+            flow: vec![s("a", "-0.5*a + 2*b"), s("b", "-2*a - 0.5*b")],
+            transitions: vec![],
+        }],
+        control: None,
+    })
+    .unwrap();
+    let init = BoxN::from_bounds(&[("a", 0.9, 1.1), ("b", -0.2, 0.2)]).unwrap();
+    Scenario::builder("linear")
+        .agent(spec("lin", Arc::new(agent), "default", init))
+        .horizon(4.0)
+        .dt(0.01)
+        .build()
+        .unwrap()
+}
+
+#[test]
+fn linear_simulations_lie_in_tube() {
+    check_all_inside(&linear_scenario(), "linear");
+}
+
+/// For a linear flow the exact reachable box at time t is
+/// `e^{At} c ± |e^{At}| r`; the tube's boxes at grid instants must contain it
+/// and, with axis samples and pointwise bloating, be barely wider (the
+/// sensitivity-matrix estimate is exact for linear flows).
+#[test]
+fn linear_tube_matches_analytic_solution() {
+    let scn = linear_scenario();
+    let opts = VerifyOptions {
+        max_refinements: 0,
+        dryvr: DryvrOptions {
+            bloat: Bloat::Pointwise,
+            ..DryvrOptions::default()
+        },
+        ..VerifyOptions::default()
+    };
+    let res = verify(&scn, &opts).unwrap();
+    let tube = &res.partitions[0].tree.as_ref().unwrap().nodes[0].agents[0].boxes;
+    let (c, r) = ([1.0, 0.0], [0.1, 0.2]);
+    let mut worst_excess: f64 = 0.0;
+    for i in 1..tube.len() {
+        let t = tube.time(i).0;
+        let (e, w) = ((-0.5 * t).exp(), 2.0 * t);
+        let m = [[e * w.cos(), e * w.sin()], [-e * w.sin(), e * w.cos()]];
+        for (j, row) in m.iter().enumerate() {
+            let centre = row[0] * c[0] + row[1] * c[1];
+            let rad = row[0].abs() * r[0] + row[1].abs() * r[1];
+            // The box over [t_{i-1}, t_i] and the one over [t_i, t_{i+1}] both hold instant t_i.
+            let lo = tube.lo(i)[j].max(tube.lo(i - 1)[j]);
+            let hi = tube.hi(i)[j].min(tube.hi(i - 1)[j]);
+            assert!(
+                lo <= centre - rad + 1e-7 && hi >= centre + rad - 1e-7,
+                "t = {t}, dim {j}: [{lo}, {hi}] vs {}",
+                centre - rad
+            );
+            worst_excess = worst_excess.max(((hi - lo) - 2.0 * rad) / (2.0 * rad));
+        }
+    }
+    eprintln!(
+        "linear: tube width exceeds the exact width by at most {:.3} %",
+        100.0 * worst_excess
+    );
+    assert!(worst_excess < 0.01, "excess {worst_excess}");
+}
+
+#[test]
+fn bouncing_ball_tree_takes_its_bounces_and_holds_simulations() {
+    let init = BoxN::from_bounds(&[("x", 10.0, 10.2), ("v", 0.0, 0.0)]).unwrap();
+    let scn = Scenario::builder("ball")
+        .agent(spec("ball", Arc::new(bouncing_ball()), "fly", init))
+        .horizon(6.0)
+        .dt(0.01)
+        .build()
+        .unwrap();
+    let res = check_all_inside(&scn, "bouncing ball");
+    let tree = res.partitions[0].tree.as_ref().unwrap();
+    let depth = tree.nodes.iter().map(|n| n.depth).max().unwrap();
+    // Bounces near t = 1.43, 3.71 and 5.54 s.
+    assert!(depth >= 3, "depth {depth}");
+    let first = tree.nodes.iter().find(|n| n.depth == 1).unwrap();
+    let tr = first.transition.as_ref().unwrap();
+    assert!(tr.time[0] <= 1.44 && tr.time[1] >= 1.42, "{:?}", tr.time);
+    assert_eq!(res.verdict, Verdict::Safe);
+}
