@@ -1,1 +1,153 @@
-fn main() {}
+//! DryVR tube cost against the raw cost of its simulations, single-threaded:
+//! the ARCH quadrotor (positions and velocities ±0.4, T = 5, dt = 0.01, as in
+//! Verse's demo) and Van der Pol (T = 7, dt = 0.01). After the criterion
+//! groups, the tube/simulation ratio is printed.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use criterion::{criterion_group, Criterion};
+use versa::agents::{Agent, ArchQuadrotor, VanDerPol};
+use versa::geom::{rng_for, BoxN};
+use versa::reach::dryvr::{sample_plan, DryvrOptions};
+use versa::reach::{Integrator, ModeReacher};
+use versa::sensors::Ideal;
+
+struct Case {
+    name: &'static str,
+    agent: Box<dyn Agent>,
+    init: BoxN,
+    steps: usize,
+}
+
+fn cases() -> Vec<Case> {
+    let quad: Vec<(String, f64, f64)> = (1..=12)
+        .map(|i| {
+            let r = if i <= 6 { 0.4 } else { 0.0 };
+            (format!("x{i}"), -r, r)
+        })
+        .collect();
+    let refs: Vec<(&str, f64, f64)> = quad.iter().map(|(n, l, h)| (n.as_str(), *l, *h)).collect();
+    vec![
+        Case {
+            name: "quadrotor",
+            agent: Box::new(ArchQuadrotor::new(1.0)),
+            init: BoxN::from_bounds(&refs).unwrap(),
+            steps: 500,
+        },
+        Case {
+            name: "vanderpol",
+            agent: Box::new(VanDerPol::new(1.0)),
+            init: BoxN::from_bounds(&[("x", 1.25, 1.55), ("y", 2.35, 2.45)]).unwrap(),
+            steps: 700,
+        },
+    ]
+}
+
+fn reacher<'a>(
+    agent: &'a dyn Agent,
+    integrator: Integrator,
+    opts: &'a DryvrOptions,
+) -> ModeReacher<'a> {
+    ModeReacher {
+        agent,
+        sensor: &Ideal,
+        integrator,
+        dt: 0.01,
+        period_steps: 1,
+        opts,
+    }
+}
+
+fn integrators() -> [(&'static str, Integrator); 2] {
+    [
+        ("rk45", Integrator::default()),
+        ("rk4", Integrator::Rk4 { substeps: 1 }),
+    ]
+}
+
+/// The tube, and the same simulations without the discrepancy fit.
+fn run_tube(c: &Case, integ: Integrator, opts: &DryvrOptions) -> usize {
+    reacher(c.agent.as_ref(), integ, opts)
+        .reach(0, &c.init, 0, c.steps, 7)
+        .unwrap()
+        .tube
+        .len()
+}
+
+fn run_sims(c: &Case, integ: Integrator, opts: &DryvrOptions) -> usize {
+    let r = reacher(c.agent.as_ref(), integ, opts);
+    let plan = sample_plan(&c.init, opts, &mut rng_for(7, 0));
+    let mut rng = rng_for(7, 1);
+    plan.points
+        .iter()
+        .map(|p| r.simulate(0, p, 0, c.steps, &mut rng).len())
+        .sum()
+}
+
+fn single_thread<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
+fn bench(cr: &mut Criterion) {
+    let opts = DryvrOptions::default();
+    for c in cases() {
+        let mut g = cr.benchmark_group(c.name);
+        for (iname, integ) in integrators() {
+            g.bench_function(format!("tube/{iname}"), |b| {
+                single_thread(|| b.iter(|| black_box(run_tube(&c, integ, &opts))))
+            });
+            g.bench_function(format!("simulations/{iname}"), |b| {
+                b.iter(|| black_box(run_sims(&c, integ, &opts)))
+            });
+        }
+        g.finish();
+    }
+}
+
+fn median_ms(mut f: impl FnMut()) -> f64 {
+    let mut t: Vec<f64> = (0..15)
+        .map(|_| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+fn print_ratios() {
+    let opts = DryvrOptions::default();
+    println!("\ntube overhead over its simulations (single thread, median of 15):");
+    for c in cases() {
+        for (iname, integ) in integrators() {
+            let samples = sample_plan(&c.init, &opts, &mut rng_for(7, 0)).points.len();
+            let tube = single_thread(|| {
+                median_ms(|| {
+                    black_box(run_tube(&c, integ, &opts));
+                })
+            });
+            let sims = median_ms(|| {
+                black_box(run_sims(&c, integ, &opts));
+            });
+            println!(
+                "  {:<10} {iname}: {samples} simulations {sims:7.2} ms, tube {tube:7.2} ms, ratio {:.2}",
+                c.name,
+                tube / sims
+            );
+        }
+    }
+}
+
+criterion_group!(benches, bench);
+
+fn main() {
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+    print_ratios();
+}

@@ -15,3 +15,8 @@ pub mod geom;
 pub mod hybrid;
 pub mod reach;
 pub mod sensors;
+
+/// The README's examples, run as doctests so they never rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -31,15 +31,23 @@
 //! built-in constant is `pi`, used when the resolver does not bind a variable
 //! of that name.
 //!
-//! ```ignore
-//! use versa::expr::{Binding, Expr};
-//! let e: Expr = "x^2 + y^2 <= 1".parse()?;
-//! let b = e.bind(&|v| match v.name.as_str() {
-//!     "x" => Some(Binding::Slot(0)),
-//!     "y" => Some(Binding::Slot(1)),
-//!     _ => None,
-//! })?;
+//! ```
+//! use versa::expr::{Binding, Expr, Truth};
+//! use versa::geom::Interval;
+//!
+//! let e: Expr = "x^2 + y^2 <= 1".parse().unwrap();
+//! let b = e
+//!     .bind(&|v| match v.name.as_str() {
+//!         "x" => Some(Binding::Slot(0)),
+//!         "y" => Some(Binding::Slot(1)),
+//!         _ => None,
+//!     })
+//!     .unwrap();
 //! assert!(b.holds(&[0.5, 0.5]));
+//! let unit = [Interval::raw(-0.5, 0.5), Interval::raw(0.0, 0.5)];
+//! assert_eq!(b.truth(&unit), Truth::True);
+//! let straddle = [Interval::raw(0.5, 1.5), Interval::raw(0.0, 0.5)];
+//! assert_eq!(b.truth(&straddle), Truth::Unknown);
 //! ```
 
 mod ast;

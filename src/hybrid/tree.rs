@@ -32,6 +32,8 @@ pub struct NodeAgent {
     pub init: BoxN,
     /// The tube.
     pub boxes: Tube,
+    /// Simulations behind each DryVR fit of this tube (its probabilistic guarantee).
+    pub samples: usize,
 }
 
 /// How a node's tubes end.
@@ -181,6 +183,7 @@ pub fn reach_tree(
         let id = tree.nodes.len();
         let node_seed = mix(seed, id as u64);
         let mut tubes = Vec::with_capacity(n_agents);
+        let mut samples = Vec::with_capacity(n_agents);
         let mut diverged: Option<usize> = None;
         for a in 0..n_agents {
             let spec = &scn.agents[a];
@@ -200,6 +203,7 @@ pub fn reach_tree(
                 mix(node_seed, a as u64),
             )?;
             tree.samples = tree.samples.min(r.samples);
+            samples.push(r.samples);
             tree.tubes += 1;
             tree.simulations += r.simulations;
             if let Some(k) = r.diverged_at {
@@ -351,12 +355,16 @@ pub fn reach_tree(
             parent: p.parent,
             depth: p.depth,
             start: [start_t, start_t + p.window as f64 * scn.dt],
-            agents: (0..n_agents)
-                .map(|a| NodeAgent {
+            agents: tubes
+                .into_iter()
+                .zip(samples)
+                .enumerate()
+                .map(|(a, (boxes, samples))| NodeAgent {
                     agent: scn.agents[a].id.clone(),
                     mode: mode_name(scn, a, p.modes[a]),
                     init: p.init[a].clone(),
-                    boxes: tubes[a].clone(),
+                    boxes,
+                    samples,
                 })
                 .collect(),
             children: Vec::new(),

@@ -340,4 +340,65 @@ mod tests {
         assert!((df[2] - 2.4).abs() < 1e-9, "{df:?}");
         assert!((df[3] - 0.4).abs() < 1e-9);
     }
+
+    #[test]
+    fn interval_box_covers_both_endpoints() {
+        // One dimension, growing linearly: the box over [t_k, t_k+1] must hold
+        // c ± df at both ends, not only at the later one.
+        let init = BoxN::from_bounds(&[("a", -1.0, 1.0)]).unwrap();
+        let opts = DryvrOptions {
+            bloat: Bloat::Pointwise,
+            ..DryvrOptions::default()
+        };
+        let plan = sample_plan(&init, &opts, &mut crate::geom::rng_for(1, 0));
+        // x(t_k) = x0 * (3 - k): shrinking spread, so the earlier end is the wider one.
+        let traces: Vec<Vec<f64>> = plan
+            .points
+            .iter()
+            .map(|p| (0..3).map(|k| p[0] * (3 - k) as f64).collect())
+            .collect();
+        let df = bloat(&traces, 1, &init.radius(), &plan.axis_pairs, &opts);
+        let (lo, hi) = boxes(&traces, &df, 1);
+        assert!(
+            (df[1] - 2.0).abs() < 1e-9 && (df[2] - 1.0).abs() < 1e-9,
+            "{df:?}"
+        );
+        assert!(
+            lo[1] <= -2.0 + 1e-9 && hi[1] >= 2.0 - 1e-9,
+            "box 1 must hold t_1's bloat: [{}, {}]",
+            lo[1],
+            hi[1]
+        );
+    }
+
+    #[test]
+    fn zero_width_dimension_is_bloated_by_the_others() {
+        // a(t) = a0 + t b0 with a0 fixed at 0, b0 in [-1, 1].
+        let init = BoxN::from_bounds(&[("a", 0.0, 0.0), ("b", -1.0, 1.0)]).unwrap();
+        for bloat_kind in [Bloat::Pointwise, Bloat::PiecewiseExp] {
+            let opts = DryvrOptions {
+                bloat: bloat_kind,
+                ..DryvrOptions::default()
+            };
+            let plan = sample_plan(&init, &opts, &mut crate::geom::rng_for(2, 0));
+            let traces: Vec<Vec<f64>> = plan
+                .points
+                .iter()
+                .map(|p| {
+                    (0..5)
+                        .flat_map(|k| [p[0] + k as f64 * p[1], p[1]])
+                        .collect()
+                })
+                .collect();
+            let df = bloat(&traces, 2, &init.radius(), &plan.axis_pairs, &opts);
+            assert_eq!(df[0], 0.0);
+            for k in 1..5 {
+                assert!(
+                    df[2 * k] >= k as f64 - 1e-9,
+                    "{bloat_kind:?} k={k}: {}",
+                    df[2 * k]
+                );
+            }
+        }
+    }
 }
