@@ -13,7 +13,10 @@ pub mod analysis;
 pub mod expr;
 pub mod geom;
 pub mod hybrid;
+pub mod plot;
 pub mod reach;
+pub mod report;
+pub mod scenario;
 pub mod sensors;
 
 /// The README's examples, run as doctests so they never rot.

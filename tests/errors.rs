@@ -273,7 +273,7 @@ fn bad_sensors_and_periods() {
         .horizon(1.0)
         .dt(0.01));
     assert!(
-        e.contains("control period") && e.contains("whole number"),
+        e.contains("control.period") && e.contains("whole number"),
         "{e}"
     );
     assert!(NoisyBox::new(vec![-1.0]).is_err());

@@ -59,8 +59,8 @@ fn versa_tube(
         .map(|p| r.simulate(0, p, 0, steps, &mut rng))
         .collect();
     let n = init.dim();
-    let df = dryvr::bloat(&traces, n, &init.radius(), &[], &opts);
-    dryvr::boxes(&traces, &df, n)
+    let df = dryvr::bloat(&traces, n, n, &init.radius(), &[], &opts);
+    dryvr::boxes(&traces, &df, n, n)
 }
 
 /// Largest absolute difference between Versa's and Verse's box bounds, and

@@ -3,7 +3,7 @@
 
 use crate::expr::{Binding, Bound, Expr, ExprError, VarRef};
 
-use super::{Agent, AgentError, Transition};
+use super::{field_error, Agent, AgentError, Transition};
 
 /// One mode of an expression agent.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -60,6 +60,7 @@ pub struct ExprAgent {
     control: Vec<Bound>,
     period: Option<f64>,
     transitions: Vec<Transition>,
+    units: Vec<String>,
 }
 
 fn ident_ok(s: &str) -> bool {
@@ -94,19 +95,20 @@ impl ExprAgent {
             .chain(spec.params.iter().map(|(n, _)| n));
         for n in all_names {
             if !ident_ok(n) {
-                return Err(AgentError::Invalid(format!("'{n}' is not a valid name")));
+                return Err(field_error("states", format!("'{n}' is not a valid name")));
             }
             if seen.contains(&n.as_str()) {
-                return Err(AgentError::Invalid(format!(
-                    "name '{n}' is used twice (states, inputs, parameters and 't' share one namespace)"
-                )));
+                return Err(field_error(
+                    "states",
+                    format!("name '{n}' is used twice (states, inputs, parameters and 't' share one namespace)"),
+                ));
             }
             seen.push(n);
         }
         let modes: Vec<String> = spec.modes.iter().map(|m| m.name.clone()).collect();
         for (i, m) in modes.iter().enumerate() {
             if modes[..i].contains(m) {
-                return Err(AgentError::Invalid(format!("mode '{m}' is defined twice")));
+                return Err(field_error(format!("modes.{m}"), "mode is defined twice"));
             }
         }
         let param = |name: &str| spec.params.iter().find(|(n, _)| n == name).map(|p| p.1);
@@ -142,10 +144,10 @@ impl ExprAgent {
         for m in &spec.modes {
             for (s, _) in &m.flow {
                 if !states.contains(s) {
-                    return Err(AgentError::UnknownState {
-                        name: s.clone(),
-                        known: states.clone(),
-                    });
+                    return Err(field_error(
+                        format!("modes.{}.flow.{s}", m.name),
+                        format!("unknown state '{s}' (states: {})", states.join(", ")),
+                    ));
                 }
             }
             let mut f = Vec::with_capacity(n);
@@ -156,10 +158,10 @@ impl ExprAgent {
                     .find(|(name, _)| name == s)
                     .map(|p| p.1.as_str())
                     .ok_or_else(|| {
-                        AgentError::Invalid(format!(
-                            "mode '{}' has no flow for state '{s}' (write \"0\" for a constant)",
-                            m.name
-                        ))
+                        field_error(
+                            format!("modes.{}.flow", m.name),
+                            format!("mode '{}' has no flow for state '{s}' (write \"0\" for a constant)", m.name),
+                        )
                     })?;
                 f.push(compile(format!("modes.{}.flow.{s}", m.name), src, true)?);
             }
@@ -176,25 +178,50 @@ impl ExprAgent {
         let period = spec.control.as_ref().and_then(|c| c.period);
         if let Some(p) = period {
             if !(p.is_finite() && p > 0.0) {
-                return Err(AgentError::Invalid(format!(
-                    "control period must be positive, got {p}"
-                )));
+                return Err(field_error(
+                    "control.period",
+                    format!("must be positive, got {p}"),
+                ));
             }
         }
         let mut transitions = Vec::new();
         for m in &spec.modes {
-            for tr in &m.transitions {
+            for (j, tr) in m.transitions.iter().enumerate() {
                 let reset: Vec<(&str, &str)> = tr
                     .reset
                     .iter()
                     .map(|(a, b)| (a.as_str(), b.as_str()))
                     .collect();
-                let mut t = Transition::parse(&modes, &states, &m.name, &tr.to, &tr.guard, &reset)?;
+                let at = |what: &str| format!("modes.{}.transitions[{j}].{what}", m.name);
+                let mut t = Transition::parse(&modes, &states, &m.name, &tr.to, &tr.guard, &reset)
+                    .map_err(|e| match e {
+                        AgentError::UnknownMode { mode, known } => field_error(
+                            at("to"),
+                            format!("unknown mode '{mode}' (modes: {})", known.join(", ")),
+                        ),
+                        AgentError::UnknownState { name, known } => field_error(
+                            at(&format!("reset.{name}")),
+                            format!("unknown state '{name}' (states: {})", known.join(", ")),
+                        ),
+                        AgentError::Expr { context, source } => AgentError::Expr {
+                            context: if context.ends_with("guard") {
+                                at("guard")
+                            } else {
+                                at(&format!(
+                                    "reset.{}",
+                                    context.rsplit(' ').next().unwrap_or("")
+                                ))
+                            },
+                            source,
+                        },
+                        other => other,
+                    })?;
                 t.params = spec.params.clone();
                 transitions.push(t);
             }
         }
         Ok(ExprAgent {
+            units: vec![String::new(); states.len()],
             states,
             modes,
             flows,
@@ -205,7 +232,26 @@ impl ExprAgent {
     }
 }
 
+impl ExprAgent {
+    /// Declare units (`state`, unit) for plots and reports.
+    pub fn with_units(mut self, units: Vec<(String, String)>) -> Result<ExprAgent, AgentError> {
+        for (s, u) in units {
+            let i = self
+                .states
+                .iter()
+                .position(|x| *x == s)
+                .ok_or_else(|| field_error(format!("units.{s}"), "unknown state"))?;
+            self.units[i] = u;
+        }
+        Ok(self)
+    }
+}
+
 impl Agent for ExprAgent {
+    fn state_units(&self) -> Vec<String> {
+        self.units.clone()
+    }
+
     fn kind(&self) -> &str {
         "expr"
     }

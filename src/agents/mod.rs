@@ -6,11 +6,13 @@
 //! [`Agent::step`] (discrete time) are required in practice; everything else
 //! has a default (one mode named `default`, no inputs, no transitions).
 
+mod aircraft;
 mod expr_agent;
 mod quadrotor_arch;
 mod transition;
 mod vanderpol;
 
+pub use aircraft::{approach_cone, Aircraft, GlidePath};
 pub use expr_agent::{ExprAgent, ExprAgentSpec, ExprControlSpec, ExprModeSpec, ExprTransitionSpec};
 pub use quadrotor_arch::ArchQuadrotor;
 pub use transition::Transition;
@@ -74,6 +76,11 @@ pub trait Agent: Send + Sync {
     /// State variable names, in state-vector order.
     fn state_names(&self) -> &[String];
 
+    /// Units of the states, in state order (empty strings or an empty list where unknown).
+    fn state_units(&self) -> Vec<String> {
+        Vec::new()
+    }
+
     /// Mode names; index 0 is the first. Defaults to one mode, `default`.
     fn mode_names(&self) -> &[String] {
         default_modes()
@@ -123,7 +130,7 @@ pub trait Agent: Send + Sync {
 #[non_exhaustive]
 pub enum AgentError {
     /// A mode name is not one of the agent's modes.
-    #[error("unknown mode '{mode}' (modes: {known:?})")]
+    #[error("unknown mode '{mode}' (modes: {})", known.join(", "))]
     UnknownMode {
         /// The name given.
         mode: String,
@@ -131,7 +138,7 @@ pub enum AgentError {
         known: Vec<String>,
     },
     /// A state name is not one of the agent's states.
-    #[error("unknown state '{name}' (states: {known:?})")]
+    #[error("unknown state '{name}' (states: {})", known.join(", "))]
     UnknownState {
         /// The name given.
         name: String,
@@ -149,6 +156,32 @@ pub enum AgentError {
     /// The definition is inconsistent.
     #[error("{0}")]
     Invalid(String),
+    /// A field of a definition has a bad value.
+    #[error("{field}: {message}")]
+    Field {
+        /// Path of the field within the definition (e.g. `modes.fall.flow`).
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl AgentError {
+    /// The field path this error is about, and the message without it.
+    pub fn field_and_message(&self) -> (Option<String>, String) {
+        match self {
+            AgentError::Expr { context, source } => (Some(context.clone()), source.to_string()),
+            AgentError::Field { field, message } => (Some(field.clone()), message.clone()),
+            other => (None, other.to_string()),
+        }
+    }
+}
+
+pub(crate) fn field_error(field: impl Into<String>, message: impl Into<String>) -> AgentError {
+    AgentError::Field {
+        field: field.into(),
+        message: message.into(),
+    }
 }
 
 /// Index of a mode by name.

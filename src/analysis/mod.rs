@@ -1,9 +1,11 @@
 //! Analyses: each a function from a scenario (and options) to a typed,
 //! serialisable result.
 
+pub mod falsify;
 pub mod simulate;
 pub mod verify;
 
+pub use falsify::{falsify, FalsifyOptions, FalsifyResult};
 pub use simulate::{simulate, SimulateOptions, SimulateResult};
 pub use verify::{verify, Counterexample, Partition, VerifyOptions, VerifyResult, VerifyStats};
 

@@ -63,7 +63,7 @@ pub struct Partition {
 }
 
 /// A concrete violating run.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Counterexample {
     /// The partition it came from.
     pub partition: String,
@@ -314,10 +314,17 @@ fn dryvr_guarantee(leaves: &[Partition], d: &DryvrOptions, tubes: usize) -> Guar
         Bloat::PiecewiseExp => "dryvr",
         Bloat::Pointwise => "dryvr-pw",
     };
+    let others = match (d.axis_samples, d.corner_limit > 0) {
+        (true, true) => {
+            ", the others at the box's centre, axis extremes and (for small boxes) corners"
+        }
+        (true, false) => ", the others at the box's centre and axis extremes",
+        (false, true) => ", the others at the box's centre and (for small boxes) corners",
+        (false, false) => ", and the box's centre",
+    };
     let mut statement = format!(
         "each tube bloats a centre simulation by sensitivities measured on at least {samples} simulations \
-         ({random} uniformly random{}); trajectories whose sensitivity exceeds every sampled one may leave the tubes",
-        if d.axis_samples { ", the others at the box's axis extremes and corners" } else { "" }
+         ({random} uniformly random{others}); trajectories whose sensitivity exceeds every sampled one may leave the tubes"
     );
     if let (Some(e), Some(dl)) = (d.epsilon, d.delta) {
         statement.push_str(&format!(

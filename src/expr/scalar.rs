@@ -327,7 +327,8 @@ impl Scalar for Interval {
         // ln(0) = -inf in f64, so an interval touching zero from below is
         // not a domain error.
         lift1(self, |x| {
-            if x.hi < 0.0 {
+            if x.lo < 0.0 {
+                // ln of a negative number is NaN in f64: undefined on part of the box.
                 Interval::NAN
             } else if x.hi == 0.0 {
                 Interval::point(f64::NEG_INFINITY)
@@ -337,7 +338,10 @@ impl Scalar for Interval {
         })
     }
     fn sqrt(self) -> Interval {
-        lift1(self, Interval::sqrt)
+        // A box reaching below zero holds states where the f64 value is NaN:
+        // the result is undefined there, so the enclosure is NaN (guards and
+        // requirements on it are unknown, resets on it are reported).
+        lift1(self, |x| if x.lo < 0.0 { Interval::NAN } else { x.sqrt() })
     }
     fn abs(self) -> Interval {
         lift1(self, Interval::abs)

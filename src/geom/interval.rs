@@ -127,8 +127,12 @@ impl Interval {
         self.lo <= other.hi && other.lo <= self.hi
     }
 
-    /// Smallest interval holding both.
+    /// Smallest interval holding both (NaN if either is NaN: an undefined
+    /// value must not vanish in a hull).
     pub fn hull(&self, other: &Interval) -> Interval {
+        if self.is_nan() || other.is_nan() {
+            return Interval::NAN;
+        }
         Interval {
             lo: self.lo.min(other.lo),
             hi: self.hi.max(other.hi),
@@ -169,8 +173,9 @@ impl Interval {
         Interval::raw(self.lo.max(o.lo), self.hi.max(o.hi))
     }
 
-    /// Sound enclosure of `sqrt(x)` (the part of `x` below zero is ignored;
-    /// an interval entirely below zero gives NaN).
+    /// Sound enclosure of `sqrt(x)` on the part of `x` at or above zero (an
+    /// interval entirely below zero gives NaN; see the expression evaluator
+    /// for how a partly undefined argument is treated).
     pub fn sqrt(self) -> Interval {
         if self.is_nan() || self.hi < 0.0 {
             return Interval::NAN;
@@ -310,7 +315,7 @@ impl Interval {
             Interval::raw(0.0, a.max(b))
         };
         // powi is not correctly rounded: its error grows about linearly in n.
-        let k = (2 * n as u32 + 2).min(256);
+        let k = (n as u32).saturating_mul(2).saturating_add(2).min(256);
         let w = r.widen(k);
         if n % 2 == 0 {
             w.clamp_lo(0.0)
@@ -319,10 +324,15 @@ impl Interval {
         }
     }
 
-    /// Sound enclosure of `x^y` (integer exponents use `powi`, others `exp(y ln x)`).
+    /// Sound enclosure of `x^y` (integer exponents use `powi`, others
+    /// `exp(y ln x)`; a base that can be negative with a non-integer or
+    /// uncertain exponent gives the whole line).
     pub fn pow(self, e: Interval) -> Interval {
         if e.lo == e.hi && e.lo.fract() == 0.0 && e.lo.abs() <= i32::MAX as f64 {
             return self.powi(e.lo as i32);
+        }
+        if self.lo < 0.0 {
+            return Interval::ENTIRE;
         }
         (e * self.ln()).exp()
     }
@@ -334,17 +344,35 @@ impl fmt::Display for Interval {
     }
 }
 
+/// Outward rounding of a sum: a zero sum of floats is exact (it only
+/// happens when the operands cancel), so it is not widened.
+fn down_sum(x: f64) -> f64 {
+    if x == 0.0 {
+        0.0
+    } else {
+        down(x)
+    }
+}
+
+fn up_sum(x: f64) -> f64 {
+    if x == 0.0 {
+        0.0
+    } else {
+        up(x)
+    }
+}
+
 impl Add for Interval {
     type Output = Interval;
     fn add(self, o: Interval) -> Interval {
-        Interval::raw(down(self.lo + o.lo), up(self.hi + o.hi))
+        Interval::raw(down_sum(self.lo + o.lo), up_sum(self.hi + o.hi))
     }
 }
 
 impl Sub for Interval {
     type Output = Interval;
     fn sub(self, o: Interval) -> Interval {
-        Interval::raw(down(self.lo - o.hi), up(self.hi - o.lo))
+        Interval::raw(down_sum(self.lo - o.hi), up_sum(self.hi - o.lo))
     }
 }
 

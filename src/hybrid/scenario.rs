@@ -273,6 +273,9 @@ impl ScenarioBuilder {
                 ));
             }
             let names = a.agent.state_names();
+            if names.is_empty() {
+                return Err(invalid(f("kind"), "an agent needs at least one state"));
+            }
             if a.init.names() != names {
                 return Err(invalid(
                     f("init"),
@@ -290,7 +293,7 @@ impl ScenarioBuilder {
                 None => 1,
                 Some(p) => whole_steps(p, self.dt).ok_or_else(|| {
                     invalid(
-                        f("control period"),
+                        f("control.period"),
                         format!("{p} s is not a whole number of dt = {} steps", self.dt),
                     )
                 })?,

@@ -121,7 +121,7 @@ pub fn simulate_run(scn: &Scenario, x0: &[Vec<f64>], seed: u64) -> Run {
         let t = k as f64 * scn.dt;
         for (a, r) in runs.iter_mut().enumerate() {
             let spec = &scn.agents[a];
-            if !r.u.is_empty() && (k == r.last_switch || k % scn.period_steps(a) == 0) {
+            if !r.u.is_empty() && (k - r.last_switch) % scn.period_steps(a) == 0 {
                 if spec.sensor.observe(t, &r.x, &mut r.rng, &mut r.y).is_err() {
                     r.x.fill(f64::NAN);
                 } else {
@@ -148,8 +148,9 @@ pub fn simulate_run(scn: &Scenario, x0: &[Vec<f64>], seed: u64) -> Run {
     out
 }
 
-/// Take every agent's first enabled transition at grid index `k` (all guards
-/// and resets see the state before any jump). Returns how many fired.
+/// Take every agent's first enabled transition at grid index `k`, agents in
+/// scenario order, each seeing the jumps of those before it. Returns how
+/// many fired.
 fn switch(scn: &Scenario, runs: &mut [AgentRun], slots: &mut [f64], k: usize) -> usize {
     let lay = scn.layout();
     slots[0] = k as f64 * scn.dt;
@@ -166,8 +167,15 @@ fn switch(scn: &Scenario, runs: &mut [AgentRun], slots: &mut [f64], k: usize) ->
         else {
             continue;
         };
-        for (i, e) in &tr.reset {
-            r.x[*i] = e.eval_f64(slots);
+        let new: Vec<(usize, f64)> = tr
+            .reset
+            .iter()
+            .map(|(i, e)| (*i, e.eval_f64(slots)))
+            .collect();
+        let off = lay.offset(a);
+        for (i, v) in new {
+            r.x[i] = v;
+            slots[off + i] = v;
         }
         r.mode = tr.to;
         r.last_switch = k;

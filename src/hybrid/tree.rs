@@ -144,9 +144,20 @@ struct Pending {
     window: usize,
     init: Vec<BoxN>,
     transition: Option<TransitionInfo>,
+    /// Tubes carried over from the parent for agents that did not switch
+    /// (their dynamics and control clock do not depend on the others).
+    inherited: Vec<Option<(Tube, usize)>>,
 }
 
 /// Build the reach tree of `scn` from the initial boxes `init` (one per agent).
+///
+/// When one agent switches, the others keep their tubes: agents interact
+/// only through guards, so the parent's tube of an agent that did not switch
+/// stays valid in the child. At one instant, agents switch in scenario
+/// order, each seeing the jumps of those before it (as in
+/// [`simulate_run`](super::simulate_run)); the tree covers that order by
+/// scanning the child, which holds the first agent's jump, for the second
+/// agent's guards.
 pub fn reach_tree(
     scn: &Scenario,
     init: &[BoxN],
@@ -170,8 +181,10 @@ pub fn reach_tree(
         window: 0,
         init: init.to_vec(),
         transition: None,
+        inherited: vec![None; n_agents],
     }]);
     let steps = scn.steps();
+    let lay = scn.layout();
     while let Some(p) = queue.pop_front() {
         if tree.nodes.len() >= scn.limits.max_nodes {
             tree.incomplete = Some(format!(
@@ -185,36 +198,42 @@ pub fn reach_tree(
         let mut tubes = Vec::with_capacity(n_agents);
         let mut samples = Vec::with_capacity(n_agents);
         let mut diverged: Option<usize> = None;
-        for a in 0..n_agents {
-            let spec = &scn.agents[a];
-            let r = ModeReacher {
-                agent: spec.agent.as_ref(),
-                sensor: spec.sensor.as_ref(),
-                integrator: scn.integrator,
-                dt: scn.dt,
-                period_steps: scn.period_steps(a),
-                opts,
-            }
-            .reach(
-                p.modes[a],
-                &p.init[a],
-                p.k0,
-                steps,
-                mix(node_seed, a as u64),
-            )?;
-            tree.samples = tree.samples.min(r.samples);
-            samples.push(r.samples);
-            tree.tubes += 1;
-            tree.simulations += r.simulations;
-            if let Some(k) = r.diverged_at {
+        for (a, inherited) in p.inherited.into_iter().enumerate() {
+            let (tube, n) = match inherited {
+                Some(t) => t,
+                None => {
+                    let spec = &scn.agents[a];
+                    let r = ModeReacher {
+                        agent: spec.agent.as_ref(),
+                        sensor: spec.sensor.as_ref(),
+                        integrator: scn.integrator,
+                        dt: scn.dt,
+                        period_steps: scn.period_steps(a),
+                        opts,
+                    }
+                    .reach(
+                        p.modes[a],
+                        &p.init[a],
+                        p.k0,
+                        steps,
+                        mix(node_seed, a as u64),
+                    )?;
+                    tree.tubes += 1;
+                    tree.simulations += r.simulations;
+                    let mut tube = r.tube;
+                    tube.smear(p.window);
+                    (tube, r.samples)
+                }
+            };
+            if tube.len() < steps - p.k0 {
+                let k = p.k0 + tube.len();
                 diverged = Some(diverged.map_or(k, |d: usize| d.min(k)));
             }
-            let mut tube = r.tube;
-            tube.smear(p.window);
+            tree.samples = tree.samples.min(n);
+            samples.push(n);
             tubes.push(tube);
         }
         let len = tubes.iter().map(Tube::len).min().unwrap_or(0);
-        let lay = scn.layout();
         let joint = |k: usize| -> Vec<Interval> {
             let mut s = vec![Interval::point(0.0); lay.len()];
             let (t0, t1) = tubes[0].time(k);
@@ -225,24 +244,36 @@ pub fn reach_tree(
             }
             s
         };
-        // Guard truth per (agent, transition) and box.
-        let mut hits: Vec<(usize, usize, Vec<Truth>)> = Vec::new();
-        let joints: Vec<Vec<Interval>> = (0..len).map(joint).collect();
-        for a in 0..n_agents {
-            for (j, tr) in scn.transitions(a).iter().enumerate() {
-                if tr.from == p.modes[a] {
-                    hits.push((a, j, joints.iter().map(|s| tr.guard.truth(s)).collect()));
+        // Guard truth per (agent, transition) and box, up to the first box
+        // on which some guard is true (every trajectory has switched by then).
+        let active: Vec<(usize, usize)> = (0..n_agents)
+            .flat_map(|a| {
+                scn.transitions(a)
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, tr)| tr.from == p.modes[a])
+                    .map(move |(j, _)| (a, j))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        let mut truth: Vec<Vec<Truth>> = vec![Vec::new(); active.len()];
+        let mut joints: Vec<Vec<Interval>> = Vec::with_capacity(len);
+        let mut cut = None;
+        for k in 0..len {
+            let s = joint(k);
+            for (h, &(a, j)) in active.iter().enumerate() {
+                let v = scn.transitions(a)[j].guard.truth(&s);
+                if v == Truth::True && cut.is_none() {
+                    cut = Some(k);
                 }
+                truth[h].push(v);
+            }
+            joints.push(s);
+            if cut.is_some() {
+                break;
             }
         }
-        let cut = hits
-            .iter()
-            .filter_map(|(_, _, t)| t.iter().position(|v| *v == Truth::True))
-            .min();
         let keep = cut.map_or(len, |c| c + 1);
-        for t in &mut tubes {
-            t.truncate(keep);
-        }
         // Requirement on the kept boxes.
         let req = scn.bound_requirement();
         let mut check = Truth::True;
@@ -264,26 +295,28 @@ pub fn reach_tree(
             },
             (None, None) => NodeEnd::Horizon,
         };
-        // Children: one per run of consecutive hit boxes of each transition.
-        for (a, j, truth) in &hits {
-            let tr = &scn.transitions(*a)[*j];
+        // Children: runs of consecutive hit boxes, in chunks of at most `max_window`.
+        let w = scn.limits.max_window.max(1);
+        for (h, &(a, j)) in active.iter().enumerate() {
+            let tr = &scn.transitions(a)[j];
+            let hit = &truth[h];
             let mut chunks: Vec<(usize, usize)> = Vec::new();
             let mut k = 0;
             while k < keep {
-                if truth[k] == Truth::False {
+                if hit[k] == Truth::False {
                     k += 1;
                     continue;
                 }
                 let run_start = k;
-                while k + 1 < keep && truth[k + 1] != Truth::False {
+                while k + 1 < keep && hit[k + 1] != Truth::False {
                     k += 1;
                 }
                 let run_end = k;
                 k += 1;
                 chunks.extend(
                     (run_start..=run_end)
-                        .step_by(scn.limits.max_window)
-                        .map(|a| (a, (a + scn.limits.max_window - 1).min(run_end))),
+                        .step_by(w)
+                        .map(|c| (c, c.saturating_add(w - 1).min(run_end))),
                 );
             }
             for &(ks, ke) in &chunks {
@@ -294,42 +327,56 @@ pub fn reach_tree(
                     ));
                     continue;
                 }
-                let child_init: Vec<BoxN> = (0..n_agents)
-                    .map(|b| {
-                        let mut ivs: Option<Vec<Interval>> = None;
-                        for s in &joints[ks..=ke] {
-                            let off = lay.offset(b);
-                            let mut x: Vec<Interval> = s[off..off + p.init[b].dim()].to_vec();
-                            if b == *a {
-                                for (i, e) in &tr.reset {
-                                    x[*i] = e.eval_interval(s);
-                                }
-                            }
-                            ivs = Some(match ivs {
-                                None => x,
-                                Some(h) => h.iter().zip(&x).map(|(u, v)| u.hull(v)).collect(),
-                            });
-                        }
-                        p.init[b]
-                            .with_intervals(ivs.expect("non-empty run"))
-                            .expect("same dimension")
-                    })
-                    .collect();
-                if child_init.iter().any(|b| {
-                    b.intervals()
-                        .iter()
-                        .any(|i| i.is_nan() || !i.lo.is_finite() || !i.hi.is_finite())
-                }) {
+                let off = lay.offset(a);
+                let dim = p.init[a].dim();
+                let mut ivs: Option<Vec<Interval>> = None;
+                for s in &joints[ks..=ke] {
+                    let mut x: Vec<Interval> = s[off..off + dim].to_vec();
+                    for (i, e) in &tr.reset {
+                        x[*i] = e.eval_interval(s);
+                    }
+                    ivs = Some(match ivs {
+                        None => x,
+                        Some(acc) => acc.iter().zip(&x).map(|(u, v)| u.hull(v)).collect(),
+                    });
+                }
+                let reset = ivs.expect("a chunk has at least one box");
+                if reset
+                    .iter()
+                    .any(|i| i.is_nan() || !i.lo.is_finite() || !i.hi.is_finite())
+                {
                     tree.incomplete = Some(format!(
-                        "the reset of transition {} -> {} of agent '{}' gave an unbounded set",
-                        mode_name(scn, *a, tr.from),
-                        mode_name(scn, *a, tr.to),
-                        scn.agents[*a].id
+                        "the reset of transition {} -> {} of agent '{}' is undefined or unbounded on a reachable box",
+                        mode_name(scn, a, tr.from),
+                        mode_name(scn, a, tr.to),
+                        scn.agents[a].id
                     ));
                     continue;
                 }
+                let mut child_init = Vec::with_capacity(n_agents);
+                let mut inherited = Vec::with_capacity(n_agents);
+                for b in 0..n_agents {
+                    if b == a {
+                        child_init.push(
+                            p.init[a]
+                                .with_intervals(reset.clone())
+                                .expect("same dimension"),
+                        );
+                        inherited.push(None);
+                    } else {
+                        // The other agents carry on in their tubes (not truncated by this node's cut).
+                        let (lo, hi) = tubes[b].hull_range(ks, ke);
+                        let ivs = lo
+                            .iter()
+                            .zip(&hi)
+                            .map(|(&l, &h)| Interval::raw(l, h))
+                            .collect();
+                        child_init.push(p.init[b].with_intervals(ivs).expect("same dimension"));
+                        inherited.push(Some((tubes[b].suffix(ks), samples[b])));
+                    }
+                }
                 let mut modes = p.modes.clone();
-                modes[*a] = tr.to;
+                modes[a] = tr.to;
                 queue.push_back(Pending {
                     parent: Some(id),
                     depth: p.depth + 1,
@@ -338,13 +385,17 @@ pub fn reach_tree(
                     window: ke - ks + 1,
                     init: child_init,
                     transition: Some(TransitionInfo {
-                        agent: scn.agents[*a].id.clone(),
-                        from: mode_name(scn, *a, tr.from),
-                        to: mode_name(scn, *a, tr.to),
+                        agent: scn.agents[a].id.clone(),
+                        from: mode_name(scn, a, tr.from),
+                        to: mode_name(scn, a, tr.to),
                         time: [joints[ks][0].lo, joints[ke][0].hi],
                     }),
+                    inherited,
                 });
             }
+        }
+        for t in &mut tubes {
+            t.truncate(keep);
         }
         if let Some(parent) = p.parent {
             tree.nodes[parent].children.push(id);

@@ -2,8 +2,10 @@
 //!
 //! Every control period the sensor observes, the controller computes the
 //! input from the observation, the input is held and the plant advances on
-//! the analysis grid. The controller also runs at the start of a node (a mode
-//! switch triggers a control update).
+//! the analysis grid. A mode switch restarts the agent's control clock: the
+//! controller runs at the switch and every period after it (at the root,
+//! from time 0). So the loop after a switch does not depend on when the
+//! switch happened, and a child's tube may be shifted over its entry window.
 //!
 //! * With an exact sensor (e.g. ideal) the loop is a deterministic function of
 //!   the initial state, and DryVR is applied to whole closed-loop
@@ -15,6 +17,14 @@
 //!   observation of every state in `X` is some `ĥ(x) + e`, and unlike a
 //!   product `X × Y` the observation stays tied to the state it observes
 //!   (for a stabilising controller `X × Y` diverges even with zero noise).
+//!   A segment spans `segment_periods` control periods with one error vector
+//!   per period (`X × E^m`), so the set is re-boxed only once per segment:
+//!   re-boxing every period multiplies the box by the absolute value of the
+//!   one-step map, whose spectral radius can exceed 1 for a stable loop (the
+//!   AutoLand lateral loop grows 6 % per 0.1 s step that way). `E` must hold
+//!   at every instant of the segment, so it is taken over the hull of the
+//!   segment's tube and the segment recomputed until it stops growing
+//!   (falling back to a single period, where `E(X)` at the start is exact).
 
 use rayon::prelude::*;
 
@@ -57,7 +67,7 @@ pub struct ModeReach {
 
 impl ModeReacher<'_> {
     fn is_control_step(&self, k: usize, k0: usize) -> bool {
-        k == k0 || k % self.period_steps == 0
+        (k - k0) % self.period_steps == 0
     }
 
     /// Simulate from `x0` at grid index `k0` to `k_end` with the sensor's point
@@ -93,27 +103,42 @@ impl ModeReacher<'_> {
         out
     }
 
-    /// Simulate from `x0` over `k0..=k1` with the input computed once from the
-    /// observation `ĥ(x0) + e0` and held; rows are `[x, e0]`.
-    fn simulate_held(&self, mode: usize, x0: &[f64], e0: &[f64], k0: usize, k1: usize) -> Vec<f64> {
+    /// Simulate from `x0` over `k0..=k1` in `mode` with one observation
+    /// error per control instant of the segment: at the `j`-th control instant
+    /// the controller sees `ĥ(x) + errors[j]`. Rows are `[x, errors...]`.
+    fn simulate_errors(
+        &self,
+        mode: usize,
+        x0: &[f64],
+        errors: &[f64],
+        k0: usize,
+        k1: usize,
+        seg_start: usize,
+    ) -> Vec<f64> {
         let n = x0.len();
-        let mut out = Vec::with_capacity((k1 - k0 + 1) * 2 * n);
+        let row = n + errors.len();
+        let mut out = Vec::with_capacity((k1 - k0 + 1) * row);
         let mut x = x0.to_vec();
         let mut u = vec![0.0; self.agent.input_dim()];
-        let t0 = k0 as f64 * self.dt;
         let mut y = vec![0.0; n];
-        self.sensor.nominal(t0, x0, &mut y);
-        for (yi, ei) in y.iter_mut().zip(e0) {
-            *yi += ei;
-        }
-        self.agent.control(mode, t0, &y, &mut u);
         let mut st = Stepper::new(self.agent, self.integrator);
+        let mut instant = 0;
         out.extend_from_slice(&x);
-        out.extend_from_slice(e0);
+        out.extend_from_slice(errors);
         for k in k0..k1 {
-            st.advance(mode, k as f64 * self.dt, self.dt, &mut x, &u);
+            let t = k as f64 * self.dt;
+            if self.is_control_step(k, seg_start) && (instant + 1) * n <= errors.len() {
+                let e = &errors[instant * n..(instant + 1) * n];
+                self.sensor.nominal(t, &x, &mut y);
+                for (yi, ei) in y.iter_mut().zip(e) {
+                    *yi += ei;
+                }
+                self.agent.control(mode, t, &y, &mut u);
+                instant += 1;
+            }
+            st.advance(mode, t, self.dt, &mut x, &u);
             out.extend_from_slice(&x);
-            out.extend_from_slice(e0);
+            out.extend_from_slice(errors);
         }
         out
     }
@@ -174,59 +199,109 @@ impl ModeReacher<'_> {
         seed: u64,
     ) -> Result<ModeReach, ReachError> {
         let n = init.dim();
-        let names: Vec<String> = init
-            .names()
-            .iter()
-            .cloned()
-            .chain(init.names().iter().map(|s| format!("{s}~error")))
-            .collect();
-        let names: std::sync::Arc<[String]> = names.into();
         let mut tube = Tube::empty(k0, self.dt, n);
         let mut x_box: Vec<Interval> = init.intervals().to_vec();
         let mut ka = k0;
         let mut samples = usize::MAX;
         let mut segment = 0u64;
         let mut simulations = 0;
-        while ka < k_end {
-            let mut kb = ka + 1;
-            while kb < k_end && !self.is_control_step(kb, k0) {
-                kb += 1;
-            }
-            let e_box = self.sensor.error_set(ka as f64 * self.dt, &x_box)?;
-            let aug = BoxN::new(names.clone(), x_box.iter().chain(&e_box).copied().collect())
-                .map_err(|e| ReachError::Invalid(format!("observation error box: {e}")))?;
-            let seg_seed = crate::geom::mix(seed, segment);
-            let mut rng = rng_for(seg_seed, 0);
-            let plan = dryvr::sample_plan(&aug, self.opts, &mut rng);
-            samples = samples.min(plan.points.len());
-            simulations += plan.points.len();
-            let traces: Vec<Vec<f64>> = plan
-                .points
-                .par_iter()
-                .map(|p| self.simulate_held(mode, &p[..n], &p[n..], ka, kb))
-                .collect();
-            let (seg, diverged, end) = fit(&traces, &plan, &aug, 2 * n, n, ka, self.dt, self.opts);
-            tube.extend(&seg);
-            let (Some((lo, hi)), None) = (end, diverged) else {
-                return Ok(ModeReach {
-                    tube,
-                    samples,
-                    random_samples: self.opts.random_count(),
-                    diverged_at: Some(diverged.unwrap_or(ka)),
-                    simulations,
-                });
-            };
-            x_box = (0..n).map(|j| Interval::raw(lo[j], hi[j])).collect();
-            ka = kb;
-            segment += 1;
-        }
-        Ok(ModeReach {
+        let stop = |tube: Tube, samples: usize, diverged_at, simulations| ModeReach {
             tube,
             samples: if samples == usize::MAX { 0 } else { samples },
             random_samples: self.opts.random_count(),
-            diverged_at: None,
+            diverged_at,
             simulations,
-        })
+        };
+        while ka < k_end {
+            // The segment spans up to `segment_periods` control instants.
+            let mut instants = vec![ka];
+            let mut kb = ka + 1;
+            while kb < k_end {
+                if self.is_control_step(kb, k0) {
+                    if instants.len() == self.opts.segment_periods.max(1) {
+                        break;
+                    }
+                    instants.push(kb);
+                }
+                kb += 1;
+            }
+            let seg_seed = crate::geom::mix(seed, segment);
+            let t_a = ka as f64 * self.dt;
+            // The error box must hold at every instant: take it over the hull of
+            // the segment's tube and repeat until it no longer grows.
+            let mut e_box = self.sensor.error_set(t_a, &x_box)?;
+            let mut m = instants.len();
+            let mut attempt = 0;
+            let fitted = loop {
+                let seg_end = if m == instants.len() { kb } else { instants[m] };
+                let names: Vec<String> =
+                    init.names()
+                        .iter()
+                        .cloned()
+                        .chain((0..m).flat_map(|j| {
+                            init.names().iter().map(move |s| format!("{s}~error{j}"))
+                        }))
+                        .collect();
+                let ivs: Vec<Interval> = x_box
+                    .iter()
+                    .copied()
+                    .chain((0..m).flat_map(|_| e_box.iter().copied()))
+                    .collect();
+                let aug = BoxN::new(names, ivs)
+                    .map_err(|e| ReachError::Invalid(format!("observation error box: {e}")))?;
+                let plan = dryvr::sample_plan(&aug, self.opts, &mut rng_for(seg_seed, attempt));
+                simulations += plan.points.len();
+                let traces: Vec<Vec<f64>> = plan
+                    .points
+                    .par_iter()
+                    .map(|p| self.simulate_errors(mode, &p[..n], &p[n..], ka, seg_end, k0))
+                    .collect();
+                let width = n * (1 + m);
+                let fit_out = fit(&traces, &plan, &aug, width, n, ka, self.dt, self.opts);
+                let (seg, _, _) = &fit_out;
+                if m == 1 || seg.is_empty() {
+                    break (fit_out, plan.points.len(), seg_end);
+                }
+                let (lo, hi) = seg.hull_range(0, seg.len() - 1);
+                let hull: Vec<Interval> = lo
+                    .iter()
+                    .zip(&hi)
+                    .map(|(&l, &h)| Interval::raw(l, h))
+                    .collect();
+                let e_hull = self.sensor.error_set(t_a, &hull)?;
+                if e_hull
+                    .iter()
+                    .zip(&e_box)
+                    .all(|(a, b)| b.contains_interval(a))
+                {
+                    break (fit_out, plan.points.len(), seg_end);
+                }
+                attempt += 1;
+                if attempt >= 4 {
+                    // No fixed point: fall back to one control period, where
+                    // the error box at the start instant is exact.
+                    m = 1;
+                    e_box = self.sensor.error_set(t_a, &x_box)?;
+                } else {
+                    e_box = e_box.iter().zip(&e_hull).map(|(a, b)| a.hull(b)).collect();
+                }
+            };
+            let ((seg, diverged, end), used, seg_end) = fitted;
+            samples = samples.min(used);
+            tube.extend(&seg);
+            let (Some((lo, hi)), None) = (end, diverged) else {
+                return Ok(stop(
+                    tube,
+                    samples,
+                    Some(diverged.unwrap_or(ka)),
+                    simulations,
+                ));
+            };
+            x_box = (0..n).map(|j| Interval::raw(lo[j], hi[j])).collect();
+            ka = seg_end;
+            segment += 1;
+        }
+        Ok(stop(tube, samples, None, simulations))
     }
 }
 
@@ -273,14 +348,14 @@ fn fit(
     } else {
         traces
     };
-    let df = dryvr::bloat(used, n_full, &init.radius(), &plan.axis_pairs, opts);
-    let (lo, hi) = dryvr::boxes(used, &df, n_full);
+    let df = dryvr::bloat(used, n_full, n_keep, &init.radius(), &plan.axis_pairs, opts);
+    let (lo, hi) = dryvr::boxes(used, &df, n_full, n_keep);
     for k in 0..finite_steps - 1 {
-        let a = k * n_full;
+        let a = k * n_keep;
         tube.push(&lo[a..a + n_keep], &hi[a..a + n_keep]);
     }
     let end = diverged
         .is_none()
-        .then(|| dryvr::end_box(used, &df, n_full));
+        .then(|| dryvr::end_box(used, &df, n_full, n_keep));
     (tube, diverged, end)
 }

@@ -52,6 +52,9 @@ pub struct DryvrOptions {
     pub factor: f64,
     /// When set with `delta`, `random_samples` is raised to `⌈ln(1/δ)/ε⌉`.
     pub epsilon: Option<f64>,
+    /// Set-valued sensors: control periods per reach segment (one
+    /// observation error per period; see `closed_loop`).
+    pub segment_periods: usize,
     /// See `epsilon`.
     pub delta: Option<f64>,
 }
@@ -65,6 +68,7 @@ impl Default for DryvrOptions {
             corner_limit: 16,
             factor: 1.0,
             epsilon: None,
+            segment_periods: 20,
             delta: None,
         }
     }
@@ -80,6 +84,7 @@ impl DryvrOptions {
             corner_limit: 0,
             factor: 1.0,
             epsilon: None,
+            segment_periods: 20,
             delta: None,
         }
     }
@@ -111,6 +116,15 @@ impl DryvrOptions {
         }
         if self.epsilon.is_some() != self.delta.is_some() {
             return Err("epsilon and delta must be given together".into());
+        }
+        if self.segment_periods == 0 {
+            return Err("segment_periods must be at least 1".into());
+        }
+        if self.random_count() > MAX_RANDOM_SAMPLES {
+            return Err(format!(
+                "epsilon and delta ask for {} random samples per tube; at most {MAX_RANDOM_SAMPLES} are allowed",
+                self.random_count()
+            ));
         }
         Ok(())
     }
@@ -157,13 +171,23 @@ pub fn sample_plan(init: &BoxN, opts: &DryvrOptions, rng: &mut Rng) -> SamplePla
     SamplePlan { points, axis_pairs }
 }
 
+/// Most random samples per tube that the (ε, δ) rule may ask for.
+pub const MAX_RANDOM_SAMPLES: usize = 100_000;
+
 const SENS_FLOOR: f64 = 1e-6;
 const DIST_EPS: f64 = 1e-10;
 
-/// The bloat `df` (flat, `steps × n`) from sampled traces (each flat, `steps × n`, trace 0 the centre).
+/// Above this many sample traces, the pairwise estimate only uses pairs with
+/// at least one non-axis sample (the axis samples' coupling is covered by the
+/// sensitivity-matrix estimate); below it, every pair.
+pub const ALL_PAIRS_LIMIT: usize = 64;
+
+/// The bloat `df` (flat, `steps × n_out`) of the first `n_out` dimensions,
+/// from sampled traces (each flat with `n` values per step, trace 0 the centre).
 pub fn bloat(
     traces: &[Vec<f64>],
     n: usize,
+    n_out: usize,
     radii: &[f64],
     axis_pairs: &[(usize, usize, usize)],
     opts: &DryvrOptions,
@@ -173,30 +197,51 @@ pub fn bloat(
         .iter()
         .map(|&r| if r > 0.0 { r } else { 1.0 })
         .collect();
-    let mut df = vec![0.0; steps * n];
+    let mut df = vec![0.0; steps * n_out];
+    let is_axis: Vec<bool> = {
+        let mut v = vec![false; traces.len()];
+        for &(_, p, m) in axis_pairs {
+            v[p] = true;
+            v[m] = true;
+        }
+        v
+    };
+    let all_pairs = traces.len() <= ALL_PAIRS_LIMIT;
     // Pairwise estimate.
     for a in 0..traces.len() {
         for b in a + 1..traces.len() {
+            if !all_pairs && is_axis[a] && is_axis[b] {
+                continue;
+            }
             let (ta, tb) = (&traces[a], &traces[b]);
             let cheb = (0..n)
                 .map(|i| (ta[i] - tb[i]).abs() / rho[i])
                 .fold(0.0, f64::max)
                 + DIST_EPS;
             let inv = 1.0 / cheb;
-            for (d, (xa, xb)) in df.iter_mut().zip(ta.iter().zip(tb)).skip(n) {
-                let v = (xa - xb).abs() * inv;
-                if v > *d {
-                    *d = v;
+            for k in 1..steps {
+                let (ra, rb) = (&ta[k * n..k * n + n_out], &tb[k * n..k * n + n_out]);
+                for ((d, xa), xb) in df[k * n_out..(k + 1) * n_out].iter_mut().zip(ra).zip(rb) {
+                    let v = (xa - xb).abs() * inv;
+                    if v > *d {
+                        *d = v;
+                    }
                 }
             }
         }
     }
     // Sensitivity-matrix estimate.
     if !axis_pairs.is_empty() {
-        let mut sum = vec![0.0; steps * n];
+        let mut sum = vec![0.0; steps * n_out];
         for &(_, p, m) in axis_pairs {
-            for (s, (xp, xm)) in sum.iter_mut().zip(traces[p].iter().zip(&traces[m])).skip(n) {
-                *s += 0.5 * (xp - xm).abs();
+            for k in 1..steps {
+                let (rp, rm) = (
+                    &traces[p][k * n..k * n + n_out],
+                    &traces[m][k * n..k * n + n_out],
+                );
+                for ((s, xp), xm) in sum[k * n_out..(k + 1) * n_out].iter_mut().zip(rp).zip(rm) {
+                    *s += 0.5 * (xp - xm).abs();
+                }
             }
         }
         for (d, s) in df.iter_mut().zip(&sum) {
@@ -204,23 +249,23 @@ pub fn bloat(
         }
     }
     // The initial set is known exactly.
-    df[..n].copy_from_slice(&radii[..n]);
+    df[..n_out].copy_from_slice(&radii[..n_out]);
     if opts.bloat == Bloat::PiecewiseExp && steps > 1 {
         let times: Vec<f64> = (0..steps).map(|k| k as f64).collect();
         let mut col = vec![0.0; steps];
-        for j in 0..n {
+        for j in 0..n_out {
             for k in 0..steps {
-                col[k] = (df[k * n + j] / rho[j]).max(SENS_FLOOR).ln();
+                col[k] = (df[k * n_out + j] / rho[j]).max(SENS_FLOOR).ln();
             }
             let start = if radii[j] > 0.0 { 0 } else { 1 };
             let fitted = upper_hull_eval(&times[start..], &col[start..]);
             for (k, y) in fitted.into_iter().enumerate() {
-                df[(k + start) * n + j] = rho[j] * y.exp();
+                df[(k + start) * n_out + j] = rho[j] * y.exp();
             }
         }
     }
     if opts.factor != 1.0 {
-        for d in df.iter_mut().skip(n) {
+        for d in df.iter_mut().skip(n_out) {
             *d *= opts.factor;
         }
     }
@@ -257,25 +302,16 @@ fn upper_hull_eval(x: &[f64], y: &[f64]) -> Vec<f64> {
     out
 }
 
-/// Tube boxes (flat lo/hi, `(steps − 1) × n`) from the centre trace, the bloat
-/// and all sampled traces.
-pub fn boxes(traces: &[Vec<f64>], df: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
-    let c = &traces[0];
-    let steps = c.len() / n;
-    let mut lo = vec![0.0; (steps - 1) * n];
-    let mut hi = vec![0.0; (steps - 1) * n];
-    // Pointwise hulls at the grid instants first.
-    let mut plo: Vec<f64> = c.iter().zip(df).map(|(x, d)| x - d).collect();
-    let mut phi: Vec<f64> = c.iter().zip(df).map(|(x, d)| x + d).collect();
-    for tr in &traces[1..] {
-        for ((l, h), &v) in plo.iter_mut().zip(phi.iter_mut()).zip(tr) {
-            *l = l.min(v);
-            *h = h.max(v);
-        }
-    }
+/// Tube boxes (flat lo/hi, `(steps − 1) × n_out`) of the first `n_out`
+/// dimensions, from the centre trace, the bloat and all sampled traces.
+pub fn boxes(traces: &[Vec<f64>], df: &[f64], n: usize, n_out: usize) -> (Vec<f64>, Vec<f64>) {
+    let steps = traces[0].len() / n;
+    let (plo, phi) = instants(traces, df, n, n_out, 0..steps);
+    let mut lo = vec![0.0; (steps - 1) * n_out];
+    let mut hi = vec![0.0; (steps - 1) * n_out];
     for k in 0..steps - 1 {
-        for j in 0..n {
-            let (a, b) = (k * n + j, (k + 1) * n + j);
+        for j in 0..n_out {
+            let (a, b) = (k * n_out + j, (k + 1) * n_out + j);
             lo[a] = plo[a].min(plo[b]);
             hi[a] = phi[a].max(phi[b]);
         }
@@ -283,19 +319,36 @@ pub fn boxes(traces: &[Vec<f64>], df: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) 
     (lo, hi)
 }
 
-/// The box at the last grid instant (the set reached at the end), flat lo/hi.
-pub fn end_box(traces: &[Vec<f64>], df: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+/// Hulls of `c ± df` and every trace at the grid instants `range` (flat, `n_out` per instant).
+fn instants(
+    traces: &[Vec<f64>],
+    df: &[f64],
+    n: usize,
+    n_out: usize,
+    range: std::ops::Range<usize>,
+) -> (Vec<f64>, Vec<f64>) {
     let c = &traces[0];
-    let off = c.len() - n;
-    let mut lo: Vec<f64> = (0..n).map(|j| c[off + j] - df[off + j]).collect();
-    let mut hi: Vec<f64> = (0..n).map(|j| c[off + j] + df[off + j]).collect();
-    for tr in &traces[1..] {
-        for j in 0..n {
-            lo[j] = lo[j].min(tr[off + j]);
-            hi[j] = hi[j].max(tr[off + j]);
+    let mut lo = Vec::with_capacity(range.len() * n_out);
+    let mut hi = Vec::with_capacity(range.len() * n_out);
+    for k in range {
+        for j in 0..n_out {
+            let (x, d) = (c[k * n + j], df[k * n_out + j]);
+            let (mut l, mut h) = (x - d, x + d);
+            for tr in &traces[1..] {
+                l = l.min(tr[k * n + j]);
+                h = h.max(tr[k * n + j]);
+            }
+            lo.push(l);
+            hi.push(h);
         }
     }
     (lo, hi)
+}
+
+/// The box at the last grid instant (the set reached at the end) of the first `n_out` dimensions.
+pub fn end_box(traces: &[Vec<f64>], df: &[f64], n: usize, n_out: usize) -> (Vec<f64>, Vec<f64>) {
+    let steps = traces[0].len() / n;
+    instants(traces, df, n, n_out, steps - 1..steps)
 }
 
 #[cfg(test)]
@@ -336,7 +389,7 @@ mod tests {
             .iter()
             .map(|p| vec![p[0], p[1], p[0] + 5.0 * p[1], p[1]])
             .collect();
-        let df = bloat(&traces, 2, &init.radius(), &plan.axis_pairs, &opts);
+        let df = bloat(&traces, 2, 2, &init.radius(), &plan.axis_pairs, &opts);
         assert!((df[2] - 2.4).abs() < 1e-9, "{df:?}");
         assert!((df[3] - 0.4).abs() < 1e-9);
     }
@@ -357,8 +410,8 @@ mod tests {
             .iter()
             .map(|p| (0..3).map(|k| p[0] * (3 - k) as f64).collect())
             .collect();
-        let df = bloat(&traces, 1, &init.radius(), &plan.axis_pairs, &opts);
-        let (lo, hi) = boxes(&traces, &df, 1);
+        let df = bloat(&traces, 1, 1, &init.radius(), &plan.axis_pairs, &opts);
+        let (lo, hi) = boxes(&traces, &df, 1, 1);
         assert!(
             (df[1] - 2.0).abs() < 1e-9 && (df[2] - 1.0).abs() < 1e-9,
             "{df:?}"
@@ -390,7 +443,7 @@ mod tests {
                         .collect()
                 })
                 .collect();
-            let df = bloat(&traces, 2, &init.radius(), &plan.axis_pairs, &opts);
+            let df = bloat(&traces, 2, 2, &init.radius(), &plan.axis_pairs, &opts);
             assert_eq!(df[0], 0.0);
             for k in 1..5 {
                 assert!(

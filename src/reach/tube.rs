@@ -172,6 +172,18 @@ impl Tube {
         any
     }
 
+    /// The boxes from index `from` on, as a tube starting at grid index `k0 + from`.
+    pub fn suffix(&self, from: usize) -> Tube {
+        let from = from.min(self.len());
+        Tube {
+            k0: self.k0 + from,
+            dt: self.dt,
+            n: self.n,
+            lo: self.lo[from * self.n..].to_vec(),
+            hi: self.hi[from * self.n..].to_vec(),
+        }
+    }
+
     /// Keep the first `len` boxes.
     pub fn truncate(&mut self, len: usize) {
         self.lo.truncate(len * self.n);

@@ -1,0 +1,251 @@
+//! Flags, and the glue from a command to an analysis, its result file, its
+//! plots and its summary.
+
+mod progress;
+mod summary;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use versa::analysis::{falsify, simulate, verify, SimulateOptions, Verdict};
+use versa::plot::{self, PlotOptions};
+use versa::report::{fnv1a_hex, Report};
+use versa::scenario::{self, Loaded, Registry};
+
+/// Simulation-based reachability for hybrid, vision-in-the-loop control systems.
+#[derive(Parser)]
+#[command(name = "versa", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+    /// Exit with status 1 when the verdict is this (or worse: `unknown` also fails on `unsafe`).
+    #[arg(long, global = true, value_enum)]
+    fail_on: Option<FailOn>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum FailOn {
+    Unsafe,
+    Unknown,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Validate a scenario file and say what it holds.
+    Check {
+        /// The scenario file.
+        scenario: PathBuf,
+    },
+    /// Seeded closed-loop simulations from random initial states.
+    Simulate {
+        #[command(flatten)]
+        common: Common,
+        /// Number of runs (default: the scenario's `simulate.runs`).
+        #[arg(long)]
+        runs: Option<usize>,
+        /// Seed (default: the scenario's).
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Reach tubes, transitions and the requirement: safe, unsafe or unknown.
+    Verify {
+        #[command(flatten)]
+        common: Common,
+        /// Bloating method.
+        #[arg(long, value_parser = ["dryvr", "dryvr-pw"])]
+        method: Option<String>,
+        /// Uniformly random samples per tube.
+        #[arg(long)]
+        samples: Option<usize>,
+        /// Most bisections of the initial set.
+        #[arg(long)]
+        max_refinements: Option<usize>,
+    },
+    /// Search the initial set for a violating run.
+    Falsify {
+        #[command(flatten)]
+        common: Common,
+        /// Most simulations.
+        #[arg(long)]
+        budget: Option<usize>,
+        /// Seed (default: the scenario's).
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Plot a result file.
+    Plot {
+        /// A `result.json` written by simulate, verify or falsify.
+        result: PathBuf,
+        /// Horizontal variable (`t` or `agent.state`).
+        #[arg(long)]
+        x: Option<String>,
+        /// Vertical variable.
+        #[arg(long)]
+        y: Option<String>,
+        /// The SVG to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Args)]
+struct Common {
+    /// The scenario file.
+    scenario: PathBuf,
+    /// Output directory (default: `out/<scenario name>`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// Run a command; `Err` is bad input or an I/O failure (exit status 2).
+pub fn run(cli: Cli) -> Result<ExitCode> {
+    let verdict = match cli.command {
+        Command::Check { scenario } => {
+            let loaded = load(&scenario)?;
+            summary::check(&scenario, &loaded);
+            return Ok(ExitCode::SUCCESS);
+        }
+        Command::Plot { result, x, y, out } => {
+            let text = std::fs::read_to_string(&result)
+                .with_context(|| format!("cannot read {}", result.display()))?;
+            let report: Report = serde_json::from_str(&text)
+                .with_context(|| format!("{} is not a Versa result file", result.display()))?;
+            let (dx, dy) = plot::default_axes(&report);
+            let opts = PlotOptions {
+                x: x.unwrap_or(dx),
+                y: y.unwrap_or(dy),
+                ..PlotOptions::default()
+            };
+            plot::write_svg(&report, &opts, &out)?;
+            println!("wrote {}", out.display());
+            return Ok(ExitCode::SUCCESS);
+        }
+        Command::Simulate { common, runs, seed } => {
+            let loaded = load(&common.scenario)?;
+            let opts = SimulateOptions {
+                runs: runs.unwrap_or(loaded.simulate.runs),
+                seed: seed.or(loaded.simulate.seed),
+            };
+            if opts.runs == 0 {
+                bail!("--runs must be at least 1");
+            }
+            let start = Instant::now();
+            let res = progress::spin("simulating", || simulate(&loaded.scenario, &opts));
+            let report =
+                Report::from_simulate(&loaded.scenario, res, start.elapsed().as_secs_f64());
+            finish(&common, &loaded, report)?
+        }
+        Command::Verify {
+            common,
+            method,
+            samples,
+            max_refinements,
+        } => {
+            let loaded = load(&common.scenario)?;
+            let mut opts = loaded.verify.clone();
+            if let Some(m) = method {
+                opts.dryvr.bloat = scenario::method(&m).expect("clap checked the method");
+            }
+            if let Some(s) = samples {
+                opts.dryvr.random_samples = s;
+            }
+            if let Some(m) = max_refinements {
+                opts.max_refinements = m;
+            }
+            let res = progress::spin("verifying", || verify(&loaded.scenario, &opts))?;
+            let display = simulate(
+                &loaded.scenario,
+                &SimulateOptions {
+                    runs: loaded.display_runs,
+                    seed: Some(loaded.scenario.seed),
+                },
+            );
+            let report = Report::from_verify(&loaded.scenario, res, &display.runs);
+            finish(&common, &loaded, report)?
+        }
+        Command::Falsify {
+            common,
+            budget,
+            seed,
+        } => {
+            let loaded = load(&common.scenario)?;
+            let mut opts = loaded.falsify.clone();
+            if let Some(b) = budget {
+                opts.budget = b;
+            }
+            if seed.is_some() {
+                opts.seed = seed;
+            }
+            opts.validate()
+                .map_err(|m| anyhow::anyhow!("falsify: {m}"))?;
+            let res = progress::spin("falsifying", || falsify(&loaded.scenario, &opts));
+            let report = Report::from_falsify(&loaded.scenario, res);
+            finish(&common, &loaded, report)?
+        }
+    };
+    let fails = match cli.fail_on {
+        None => false,
+        Some(FailOn::Unsafe) => verdict == Verdict::Unsafe,
+        Some(FailOn::Unknown) => verdict != Verdict::Safe,
+    };
+    Ok(if fails {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+fn load(path: &Path) -> Result<Loaded> {
+    scenario::load(path, &Registry::with_builtins())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+/// Write the result file and plots, print the summary; returns the verdict.
+fn finish(common: &Common, loaded: &Loaded, mut report: Report) -> Result<Verdict> {
+    let text = std::fs::read(&common.scenario).unwrap_or_default();
+    report.scenario.file = Some(common.scenario.display().to_string());
+    report.scenario.file_hash = Some(fnv1a_hex(&text));
+    report.plot = loaded.plot.clone();
+    let dir = common
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(sanitize(&loaded.scenario.name)));
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let result = dir.join("result.json");
+    std::fs::write(&result, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("cannot write {}", result.display()))?;
+    let mut written = vec![result];
+    let (x, y) = plot::default_axes(&report);
+    let mut axes = vec![(x.clone(), y.clone())];
+    if x != "t" {
+        axes.push(("t".to_string(), y.clone()));
+    }
+    for (x, y) in axes {
+        let path = dir.join(format!("{}-{}.svg", sanitize(&x), sanitize(&y)));
+        let opts = PlotOptions {
+            x,
+            y,
+            ..PlotOptions::default()
+        };
+        plot::write_svg(&report, &opts, &path)?;
+        written.push(path);
+    }
+    summary::print(&report, &written);
+    Ok(report.verdict)
+}
+
+fn sanitize(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}

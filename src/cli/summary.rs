@@ -1,0 +1,122 @@
+//! The one-screen summaries printed after each command.
+
+use std::path::{Path, PathBuf};
+
+use versa::reach::Guarantee;
+use versa::report::Report;
+use versa::scenario::Loaded;
+
+/// What `check` prints.
+pub fn check(path: &Path, l: &Loaded) {
+    let s = &l.scenario;
+    println!("ok: {} ({})", s.name, path.display());
+    for a in &s.agents {
+        println!(
+            "  agent {:<10} {} with {} states {:?}, mode {}, sensor {}",
+            a.id,
+            a.agent.kind(),
+            a.agent.state_names().len(),
+            a.agent.state_names(),
+            a.mode,
+            a.sensor.kind()
+        );
+    }
+    println!(
+        "  horizon {} s, dt {} s ({} steps)",
+        s.horizon,
+        s.dt,
+        s.steps()
+    );
+    println!("  requirement: {} item(s)", s.requirement.items.len());
+}
+
+fn guarantee(g: &Guarantee) -> String {
+    match g {
+        Guarantee::Sound { basis } => format!("sound: {basis}"),
+        Guarantee::Probabilistic {
+            method,
+            samples,
+            random_samples,
+            epsilon,
+            delta,
+            tubes,
+            ..
+        } => {
+            let mut s = if *tubes > 0 {
+                format!("probabilistic ({method}): >= {samples} simulations per tube ({random_samples} random), {tubes} tubes")
+            } else {
+                format!("probabilistic ({method}): {samples} simulations")
+            };
+            if let (Some(e), Some(d)) = (epsilon, delta) {
+                s.push_str(&format!(", epsilon {e:.4}, delta {d}"));
+            }
+            s
+        }
+        Guarantee::None { reason } => format!("none: {reason}"),
+    }
+}
+
+/// What an analysis prints.
+pub fn print(r: &Report, written: &[PathBuf]) {
+    let file = r.scenario.file.as_deref().unwrap_or("");
+    println!("versa {} — {} ({file})", r.analysis, r.scenario.name);
+    println!("  verdict      {}", r.verdict);
+    println!("  guarantee    {}", guarantee(&r.guarantee));
+    let s = &r.summary;
+    if r.analysis == "verify" {
+        let refinements = r.verify_stats.as_ref().map_or(0, |v| v.refinements);
+        println!(
+            "  partitions   {} ({refinements} refinements)",
+            s.partitions
+        );
+        println!("  nodes        {}, transitions {}", s.nodes, s.transitions);
+        for p in r
+            .partitions
+            .iter()
+            .filter(|p| p.verdict != versa::analysis::Verdict::Safe)
+            .take(3)
+        {
+            let path = if p.path.is_empty() {
+                "root"
+            } else {
+                p.path.as_str()
+            };
+            println!("  partition {path}: {} — {}", p.verdict, p.reason);
+        }
+    } else {
+        println!("  transitions  {}", s.transitions);
+    }
+    if let Some(f) = &r.falsify {
+        println!("  best robustness {:.6}", f.best_robustness);
+    }
+    if r.analysis == "simulate" {
+        let runs: std::collections::BTreeMap<usize, bool> =
+            r.traces.iter().map(|t| (t.run, t.satisfied)).collect();
+        let ok = runs.values().filter(|v| **v).count();
+        println!(
+            "  runs         {} satisfied, {} violated",
+            ok,
+            runs.len() - ok
+        );
+    }
+    if let Some(c) = &r.counterexample {
+        let init: Vec<String> = c
+            .run
+            .init
+            .iter()
+            .zip(&r.agents)
+            .map(|(x, a)| format!("{} = {:?}", a.id, x))
+            .collect();
+        println!(
+            "  counterexample  violates at t = {:.4}, robustness {:.6}, seed {}, from {}",
+            c.run.violation_time.unwrap_or(f64::NAN),
+            c.run.robustness,
+            c.run.seed,
+            init.join("; ")
+        );
+    }
+    println!("  simulations  {}", s.simulations);
+    println!("  time         {:.3} s", s.wall_time_s);
+    let files: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+    println!("  wrote        {}", files.join(", "));
+}

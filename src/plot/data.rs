@@ -1,0 +1,331 @@
+//! What a plot draws, in data coordinates, gathered from a report.
+
+use std::collections::BTreeMap;
+
+use super::span::{pad, Rect, Span};
+use super::{resolve_var, Axis, Var};
+use crate::hybrid::{NodeAgent, ReachNode};
+use crate::reach::RequirementItem;
+use crate::report::Report;
+
+/// Most tube boxes drawn one by one; beyond, consecutive boxes are merged.
+const MAX_BOXES: usize = 4000;
+
+/// Connected pieces of a curve (split where a value is not finite).
+pub(crate) type Segments = Vec<Vec<(f64, f64)>>;
+
+/// One simulation run in the plotted variables.
+pub(crate) struct TraceLine {
+    pub(crate) violating: bool,
+    pub(crate) segments: Segments,
+}
+
+/// Everything drawn, in data coordinates.
+pub(crate) struct Scene {
+    /// Legend label per tube colour (`tube: agent/mode`).
+    pub(crate) tube_labels: Vec<String>,
+    /// Tube boxes (or hulls of consecutive boxes) with their colour index.
+    pub(crate) tubes: Vec<(usize, Rect)>,
+    pub(crate) traces: Vec<TraceLine>,
+    pub(crate) counterexample: Segments,
+    pub(crate) init: Option<Rect>,
+    /// Allowed regions of `boxes` requirements (infinite edge: the whole axis).
+    pub(crate) req_boxes: Vec<Rect>,
+    data_x: Span,
+    data_y: Span,
+}
+
+fn node_agent<'a>(report: &Report, n: &'a ReachNode, a: usize) -> Option<&'a NodeAgent> {
+    let id = &report.agents.get(a)?.id;
+    n.agents.iter().find(|na| &na.agent == id)
+}
+
+fn row_value(var: Var, row: &[f64]) -> f64 {
+    match var {
+        Var::Time => row.first().copied().unwrap_or(f64::NAN),
+        Var::State { index, .. } => row.get(1 + index).copied().unwrap_or(f64::NAN),
+    }
+}
+
+/// Pair rows by index into curve pieces.
+fn pair_rows(x: Var, y: Var, xs: &[Vec<f64>], ys: &[Vec<f64>]) -> Segments {
+    let mut out: Segments = Vec::new();
+    let mut cur = Vec::new();
+    for (rx, ry) in xs.iter().zip(ys) {
+        let p = (row_value(x, rx), row_value(y, ry));
+        if p.0.is_finite() && p.1.is_finite() {
+            cur.push(p);
+        } else if !cur.is_empty() {
+            out.push(std::mem::take(&mut cur));
+        }
+    }
+    if !cur.is_empty() {
+        out.push(cur);
+    }
+    out
+}
+
+impl Scene {
+    /// Gather the drawable data of `report` for axes `x`, `y`.
+    pub(crate) fn collect(report: &Report, x: &Axis, y: &Axis, max_traces: usize) -> Scene {
+        let mut s = Scene {
+            tube_labels: Vec::new(),
+            tubes: Vec::new(),
+            traces: Vec::new(),
+            counterexample: Vec::new(),
+            init: None,
+            req_boxes: Vec::new(),
+            data_x: Span::EMPTY,
+            data_y: Span::EMPTY,
+        };
+        if report.agents.is_empty() {
+            return s;
+        }
+        s.collect_tubes(report, x.var, y.var);
+        s.collect_traces(report, x.var, y.var, max_traces);
+        s.collect_init(report, x.var, y.var);
+        s.collect_req_boxes(report, x.var, y.var);
+        s
+    }
+
+    /// Nothing but requirements to draw.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.data_x.is_empty() || self.data_y.is_empty()
+    }
+
+    fn include(&mut self, r: &Rect) {
+        self.data_x.add(r.x[0]);
+        self.data_x.add(r.x[1]);
+        self.data_y.add(r.y[0]);
+        self.data_y.add(r.y[1]);
+    }
+
+    fn collect_tubes(&mut self, report: &Report, x: Var, y: Var) {
+        let ca = y.agent().or(x.agent()).unwrap_or(0);
+        let needed = [x.agent(), y.agent(), Some(ca)];
+        let nodes: Vec<&ReachNode> = report
+            .partitions
+            .iter()
+            .filter_map(|p| p.tree.as_ref())
+            .flat_map(|t| &t.nodes)
+            .collect();
+        let len = |n: &ReachNode| {
+            needed
+                .iter()
+                .flatten()
+                .map(|&a| node_agent(report, n, a).map_or(0, |na| na.boxes.len()))
+                .min()
+                .unwrap_or(0)
+        };
+        let total: usize = nodes.iter().map(|n| len(n)).sum();
+        let group = if total > MAX_BOXES {
+            total.div_ceil(MAX_BOXES)
+        } else {
+            1
+        };
+        let known_modes = &report.agents[ca].modes;
+        let mut modes: Vec<String> = Vec::new();
+        let mut raw: Vec<(String, Rect)> = Vec::new();
+        for n in nodes {
+            let len = len(n);
+            let Some(cn) = node_agent(report, n, ca) else {
+                continue;
+            };
+            let iv = |v: Var, i: usize| -> [f64; 2] {
+                match v {
+                    Var::Time => {
+                        let (t0, t1) = cn.boxes.time(i);
+                        [t0, t1]
+                    }
+                    Var::State { agent, index } => node_agent(report, n, agent)
+                        .and_then(|na| {
+                            Some([*na.boxes.lo(i).get(index)?, *na.boxes.hi(i).get(index)?])
+                        })
+                        .unwrap_or([f64::NAN; 2]),
+                }
+            };
+            if len > 0 && !modes.contains(&cn.mode) {
+                modes.push(cn.mode.clone());
+            }
+            let mut start = 0;
+            while start < len {
+                let end = (start + group).min(len);
+                let hull = (start..end)
+                    .map(|i| Rect {
+                        x: iv(x, i),
+                        y: iv(y, i),
+                    })
+                    .filter(Rect::is_finite)
+                    .reduce(|a, b| a.hull(&b));
+                if let Some(r) = hull {
+                    raw.push((cn.mode.clone(), r));
+                }
+                start = end;
+            }
+        }
+        // Colours follow the agent's mode order, then order of appearance.
+        let rank = |m: &String| {
+            known_modes
+                .iter()
+                .position(|k| k == m)
+                .unwrap_or(usize::MAX)
+        };
+        let mut order: Vec<(usize, usize, String)> = modes
+            .into_iter()
+            .enumerate()
+            .map(|(i, m)| (rank(&m), i, m))
+            .collect();
+        order.sort();
+        let id = &report.agents[ca].id;
+        self.tube_labels = order
+            .iter()
+            .map(|(_, _, m)| format!("tube: {id}/{m}"))
+            .collect();
+        for (m, r) in raw {
+            let k = order.iter().position(|(_, _, o)| *o == m).unwrap_or(0);
+            self.include(&r);
+            self.tubes.push((k, r));
+        }
+    }
+
+    fn collect_traces(&mut self, report: &Report, x: Var, y: Var, max_traces: usize) {
+        let ax = x.agent().or(y.agent()).unwrap_or(0);
+        let ay = y.agent().or(x.agent()).unwrap_or(0);
+        let (idx, idy) = (&report.agents[ax].id, &report.agents[ay].id);
+        let cex = report.counterexample.as_ref().map(|c| &c.run.traces);
+        let cex_of = |id: &String| cex.and_then(|ts| ts.iter().find(|t| &t.agent == id));
+        if let (Some(tx), Some(ty)) = (cex_of(idx), cex_of(idy)) {
+            self.counterexample = pair_rows(x, y, &tx.points, &ty.points);
+        }
+        let mut runs: BTreeMap<usize, Vec<&crate::report::TraceRecord>> = BTreeMap::new();
+        for r in &report.traces {
+            runs.entry(r.run).or_default().push(r);
+        }
+        let mut lines: Vec<(bool, usize, Segments)> = Vec::new();
+        for (run, recs) in &runs {
+            let find = |id: &String| recs.iter().find(|r| &r.agent == id);
+            let (Some(rx), Some(ry)) = (find(idx), find(idy)) else {
+                continue;
+            };
+            // The counterexample is drawn on its own.
+            if cex_of(idy).is_some_and(|c| c.points == ry.points) {
+                continue;
+            }
+            let violating = recs.iter().any(|r| !r.satisfied);
+            let segs = pair_rows(x, y, &rx.points, &ry.points);
+            if !segs.is_empty() {
+                lines.push((violating, *run, segs));
+            }
+        }
+        // Violating runs are kept first, then the rest up to the limit; drawn
+        // satisfied first so violations lie on top.
+        lines.sort_by_key(|(v, run, _)| (!*v, *run));
+        lines.truncate(max_traces);
+        lines.sort_by_key(|(v, run, _)| (*v, *run));
+        for (violating, _, segments) in lines {
+            for p in segments.iter().flatten() {
+                self.data_x.add(p.0);
+                self.data_y.add(p.1);
+            }
+            self.traces.push(TraceLine {
+                violating,
+                segments,
+            });
+        }
+        let pts: Vec<(f64, f64)> = self.counterexample.iter().flatten().copied().collect();
+        for p in pts {
+            self.data_x.add(p.0);
+            self.data_y.add(p.1);
+        }
+    }
+
+    fn collect_init(&mut self, report: &Report, x: Var, y: Var) {
+        let (
+            Var::State {
+                agent: ax,
+                index: ix,
+            },
+            Var::State {
+                agent: ay,
+                index: iy,
+            },
+        ) = (x, y)
+        else {
+            return;
+        };
+        let iv = |p: &crate::analysis::Partition, a: usize, i: usize| {
+            p.init.get(a).and_then(|b| b.intervals().get(i).copied())
+        };
+        let init = report
+            .partitions
+            .iter()
+            .filter_map(|p| {
+                let (u, v) = (iv(p, ax, ix)?, iv(p, ay, iy)?);
+                Some(Rect {
+                    x: [u.lo, u.hi],
+                    y: [v.lo, v.hi],
+                })
+            })
+            .filter(Rect::is_finite)
+            .reduce(|a, b| a.hull(&b));
+        if let Some(r) = init {
+            self.include(&r);
+            self.init = Some(r);
+        }
+    }
+
+    fn collect_req_boxes(&mut self, report: &Report, x: Var, y: Var) {
+        for item in &report.requirement.items {
+            let RequirementItem::Boxes(pieces) = item else {
+                continue;
+            };
+            for p in pieces {
+                let bound = |v: Var| {
+                    p.bounds
+                        .iter()
+                        .find(|(n, _)| resolve_var(report, n).ok() == Some(v))
+                        .map(|(_, b)| *b)
+                };
+                let side = |v: Var| match v {
+                    Var::Time => (p.t, false),
+                    Var::State { .. } => match bound(v) {
+                        Some(b) => (b, true),
+                        None => ([f64::NEG_INFINITY, f64::INFINITY], false),
+                    },
+                };
+                let ((bx, hx), (by, hy)) = (side(x), side(y));
+                if (hx || hy) && bx[0] <= bx[1] && by[0] <= by[1] {
+                    self.req_boxes.push(Rect { x: bx, y: by });
+                }
+            }
+        }
+    }
+
+    /// The axis ranges: the data, requirement boxes near it, padded by 5 %.
+    pub(crate) fn view_ranges(&self) -> (Span, Span) {
+        let (mut xr, mut yr) = (self.data_x, self.data_y);
+        // A requirement box may widen the view by at most half the data's span
+        // on either side, so far or unbounded limits do not squash the data.
+        let window = |s: Span| {
+            let w = s.width().max(1e-9 * s.lo.abs().max(1.0));
+            Span {
+                lo: s.lo - 0.5 * w,
+                hi: s.hi + 0.5 * w,
+            }
+        };
+        let (wx, wy) = (window(xr), window(yr));
+        for r in &self.req_boxes {
+            if let Some(c) = r.clip(wx, wy) {
+                for k in 0..2 {
+                    if r.x[k].is_finite() {
+                        xr.add(c.x[k]);
+                    }
+                    if r.y[k].is_finite() {
+                        yr.add(c.y[k]);
+                    }
+                }
+            }
+        }
+        (pad(xr), pad(yr))
+    }
+}

@@ -1,0 +1,287 @@
+//! Figures of result reports: reach tubes, simulation traces, the
+//! counterexample and the requirement, drawn as an SVG with `plotters`.
+//!
+//! A plot shows two variables of a [`Report`] against each other: `t` (the
+//! time) or `agent.state` (a bare state name works when exactly one agent has
+//! it). Layers, bottom to top:
+//!
+//! 1. where an `always`/`unsafe` requirement is *definitely* violated
+//!    (interval evaluation over a raster of cells), shaded light red;
+//! 2. the allowed regions of `boxes` requirements, light blue;
+//! 3. the tube boxes of every reach tree, one colour per mode;
+//! 4. the initial set (phase plots only), dashed;
+//! 5. simulation traces (violating runs in red) and the counterexample.
+//!
+//! Plotting reads nothing but the report, so a `result.json` read back gives
+//! the identical figure.
+
+mod data;
+mod draw;
+mod legend;
+mod shade;
+mod span;
+#[cfg(test)]
+mod tests;
+
+use std::path::Path;
+
+use crate::report::Report;
+
+/// Why a plot could not be made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlotError {
+    /// A plotted variable is not `t` or a state of the report's agents.
+    #[error("unknown variable '{name}'; known variables: {}", known.join(", "))]
+    UnknownVariable {
+        /// The variable as given.
+        name: String,
+        /// Every variable that can be plotted.
+        known: Vec<String>,
+    },
+    /// A bare state name that several agents have.
+    #[error("ambiguous variable '{name}': write one of {}", candidates.join(", "))]
+    AmbiguousVariable {
+        /// The variable as given.
+        name: String,
+        /// The qualified names it could mean.
+        candidates: Vec<String>,
+    },
+    /// The report has neither tubes nor traces with finite values for the axes.
+    #[error(
+        "no data to plot for {x} against {y}: the report has no tubes or traces with finite values"
+    )]
+    NoData {
+        /// Horizontal variable.
+        x: String,
+        /// Vertical variable.
+        y: String,
+    },
+    /// Drawing failed inside the plotting library.
+    #[error("drawing failed: {0}")]
+    Draw(String),
+    /// Writing the file failed.
+    #[error("cannot write the plot: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// What to plot and how large.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlotOptions {
+    /// Horizontal variable (`t`, `agent.state` or a unique bare state name; empty: choose).
+    pub x: String,
+    /// Vertical variable (empty: choose, see [`render_svg`]).
+    pub y: String,
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Title (default: scenario, analysis and verdict).
+    pub title: Option<String>,
+    /// Most simulation runs drawn.
+    pub max_traces: usize,
+}
+
+impl Default for PlotOptions {
+    fn default() -> Self {
+        PlotOptions {
+            x: "t".into(),
+            y: String::new(),
+            width: 560,
+            height: 420,
+            title: None,
+            max_traces: 50,
+        }
+    }
+}
+
+/// A resolved plot variable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Var {
+    /// The time.
+    Time,
+    /// State `index` of agent `agent` (indices into `report.agents`).
+    State {
+        /// Agent index.
+        agent: usize,
+        /// State index.
+        index: usize,
+    },
+}
+
+impl Var {
+    /// The agent the variable belongs to, if any.
+    pub(crate) fn agent(self) -> Option<usize> {
+        match self {
+            Var::Time => None,
+            Var::State { agent, .. } => Some(agent),
+        }
+    }
+}
+
+/// A resolved axis: its variable, its qualified name and its label.
+#[derive(Clone, Debug)]
+pub(crate) struct Axis {
+    pub(crate) var: Var,
+    pub(crate) name: String,
+    pub(crate) label: String,
+}
+
+/// Default axes for a report: report.plot.x/.y if set; else the first agent's first two states (x = state 0, y = state 1) when it has two or more states; else x = "t", y = its only state.
+pub fn default_axes(report: &Report) -> (String, String) {
+    let first = report.agents.first();
+    let state =
+        |i: usize| first.and_then(|a| a.state_names.get(i).map(|s| format!("{}.{s}", a.id)));
+    let (dx, dy) = match (state(0), state(1)) {
+        (Some(a), Some(b)) => (a, b),
+        (Some(a), None) => ("t".to_string(), a),
+        _ => ("t".to_string(), "t".to_string()),
+    };
+    let x = report.plot.x.clone().unwrap_or(dx);
+    let y = report.plot.y.clone().unwrap_or(dy);
+    (x, y)
+}
+
+/// The axis names to plot: empty fields of `opts` are chosen from [`default_axes`].
+fn chosen_axes(report: &Report, opts: &PlotOptions) -> (String, String) {
+    let (dx, dy) = default_axes(report);
+    let x = if opts.x.trim().is_empty() {
+        dx.clone()
+    } else {
+        opts.x.trim().to_string()
+    };
+    let y = if !opts.y.trim().is_empty() {
+        opts.y.trim().to_string()
+    } else if resolve_var(report, &dx).ok() != resolve_var(report, &x).ok() {
+        // A time plot (or another x) with the default y: the first default
+        // axis that is not already the horizontal one.
+        dx
+    } else {
+        dy
+    };
+    (x, y)
+}
+
+/// Every plottable variable of the report, qualified.
+fn known_vars(report: &Report) -> Vec<String> {
+    let mut v = vec!["t".to_string()];
+    for a in &report.agents {
+        v.extend(a.state_names.iter().map(|s| format!("{}.{s}", a.id)));
+    }
+    v
+}
+
+/// Resolve `name` to a variable of the report.
+pub(crate) fn resolve_var(report: &Report, name: &str) -> Result<Var, PlotError> {
+    let unknown = || PlotError::UnknownVariable {
+        name: name.to_string(),
+        known: known_vars(report),
+    };
+    if name == "t" {
+        return Ok(Var::Time);
+    }
+    let state_of = |a: usize, s: &str| {
+        report.agents[a]
+            .state_names
+            .iter()
+            .position(|n| n == s)
+            .map(|index| Var::State { agent: a, index })
+    };
+    if let Some((id, s)) = name.split_once('.') {
+        let a = report
+            .agents
+            .iter()
+            .position(|a| a.id == id)
+            .ok_or_else(unknown)?;
+        return state_of(a, s).ok_or_else(unknown);
+    }
+    let hits: Vec<Var> = (0..report.agents.len())
+        .filter_map(|a| state_of(a, name))
+        .collect();
+    match hits.len() {
+        0 => Err(unknown()),
+        1 => Ok(hits[0]),
+        _ => Err(PlotError::AmbiguousVariable {
+            name: name.to_string(),
+            candidates: hits.iter().map(|v| var_name(report, *v)).collect(),
+        }),
+    }
+}
+
+/// The qualified name of a variable.
+pub(crate) fn var_name(report: &Report, v: Var) -> String {
+    match v {
+        Var::Time => "t".into(),
+        Var::State { agent, index } => {
+            let a = &report.agents[agent];
+            format!("{}.{}", a.id, a.state_names[index])
+        }
+    }
+}
+
+fn axis(report: &Report, name: &str) -> Result<Axis, PlotError> {
+    let var = resolve_var(report, name)?;
+    let name = var_name(report, var);
+    let unit = match var {
+        Var::Time => "s".to_string(),
+        Var::State { agent, index } => report.agents[agent]
+            .units
+            .get(index)
+            .map(|u| u.trim().to_string())
+            .unwrap_or_default(),
+    };
+    let label = if unit.is_empty() {
+        name.clone()
+    } else {
+        format!("{name} [{unit}]")
+    };
+    Ok(Axis { var, name, label })
+}
+
+/// Render to an SVG string.
+///
+/// An empty `opts.x` is the default horizontal axis; an empty `opts.y` is the
+/// first of the default axes that differs from `x` (so the default options,
+/// `x = "t"`, give a time plot of the first state, or of `report.plot`'s
+/// choice). Use [`default_axes`] for both axes to get the preferred phase plot.
+pub fn render_svg(report: &Report, opts: &PlotOptions) -> Result<String, PlotError> {
+    let (xn, yn) = chosen_axes(report, opts);
+    let x = axis(report, &xn)?;
+    let y = axis(report, &yn)?;
+    let scene = data::Scene::collect(report, &x, &y, opts.max_traces);
+    if scene.is_empty() {
+        return Err(PlotError::NoData {
+            x: x.name,
+            y: y.name,
+        });
+    }
+    let (xr, yr) = scene.view_ranges();
+    let title = opts.title.clone().unwrap_or_else(|| {
+        format!(
+            "{}: {} \u{2014} {}",
+            report.scenario.name, report.analysis, report.verdict
+        )
+    });
+    let fig = draw::Figure {
+        scene: &scene,
+        x: &x,
+        y: &y,
+        title: &title,
+        width: opts.width.max(160),
+        height: opts.height.max(120),
+    };
+    let hulls = shade::slot_hulls(report);
+    // The legend entry for shading changes the legend's size: plan with a
+    // first guess, then shade the final view.
+    let guess = !shade::violation_cells(report, &x, &y, xr, yr, &hulls).is_empty();
+    let frame = fig.plan(xr, yr, guess).map_err(PlotError::Draw)?;
+    let shading = shade::violation_cells(report, &x, &y, frame.xr, frame.yr, &hulls);
+    fig.render(&frame, &shading).map_err(PlotError::Draw)
+}
+
+/// Render and write to a file.
+pub fn write_svg(report: &Report, opts: &PlotOptions, path: &Path) -> Result<(), PlotError> {
+    let svg = render_svg(report, opts)?;
+    std::fs::write(path, svg)?;
+    Ok(())
+}

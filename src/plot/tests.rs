@@ -1,0 +1,379 @@
+//! Plots of real engine results, checked on the SVG text.
+
+use std::sync::Arc;
+
+use super::data::Scene;
+use super::shade::slot_hulls;
+use super::*;
+use crate::agents::{ExprAgent, ExprAgentSpec, ExprModeSpec, ExprTransitionSpec, VanDerPol};
+use crate::analysis::{simulate, verify, SimulateOptions, Verdict, VerifyOptions};
+use crate::expr::Expr;
+use crate::geom::BoxN;
+use crate::hybrid::{AgentSpec, Scenario};
+use crate::reach::{Requirement, RequirementItem, TimedBox};
+use crate::sensors::Ideal;
+
+fn always(src: &str) -> Requirement {
+    Requirement {
+        items: vec![RequirementItem::Always(Expr::parse(src).unwrap())],
+    }
+}
+
+fn report_of(scn: &Scenario) -> Report {
+    let res = verify(
+        scn,
+        &VerifyOptions {
+            max_refinements: 0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let runs = simulate(
+        scn,
+        &SimulateOptions {
+            runs: 5,
+            seed: Some(1),
+        },
+    )
+    .runs;
+    Report::from_verify(scn, res, &runs)
+}
+
+/// Van der Pol from the DryVR example set, over `horizon` seconds.
+fn vdp(req: Requirement, horizon: f64) -> Report {
+    let init = BoxN::from_bounds(&[("x", 1.25, 1.55), ("y", 2.35, 2.45)]).unwrap();
+    let scn = Scenario::builder("vanderpol")
+        .agent(AgentSpec {
+            id: "osc".into(),
+            agent: Arc::new(VanDerPol::new(1.0)),
+            sensor: Arc::new(Ideal),
+            mode: "default".into(),
+            init,
+        })
+        .horizon(horizon)
+        .dt(0.01)
+        .requirement(req)
+        .build()
+        .unwrap();
+    let mut r = report_of(&scn);
+    r.agents[0].units = vec!["m".into(), "m/s".into()];
+    r
+}
+
+/// A bouncing ball with a falling and a rising mode.
+fn ball(req: Requirement) -> Report {
+    let s = |a: &str, b: &str| (a.to_string(), b.to_string());
+    let flow = vec![s("x", "v"), s("v", "-g")];
+    let agent = ExprAgent::new(&ExprAgentSpec {
+        states: vec!["x".into(), "v".into()],
+        params: vec![("g".into(), 9.81), ("c".into(), 0.8)],
+        modes: vec![
+            ExprModeSpec {
+                name: "fall".into(),
+                flow: flow.clone(),
+                transitions: vec![ExprTransitionSpec {
+                    to: "rise".into(),
+                    guard: "x <= 0 && v < 0".into(),
+                    reset: vec![s("x", "0"), s("v", "-c * v")],
+                }],
+            },
+            ExprModeSpec {
+                name: "rise".into(),
+                flow,
+                transitions: vec![ExprTransitionSpec {
+                    to: "fall".into(),
+                    guard: "v <= 0".into(),
+                    reset: vec![],
+                }],
+            },
+        ],
+        control: None,
+    })
+    .unwrap();
+    let init = BoxN::from_bounds(&[("x", 10.0, 10.2), ("v", 0.0, 0.0)]).unwrap();
+    let scn = Scenario::builder("ball")
+        .agent(AgentSpec {
+            id: "ball".into(),
+            agent: Arc::new(agent),
+            sensor: Arc::new(Ideal),
+            mode: "fall".into(),
+            init,
+        })
+        .horizon(3.0)
+        .dt(0.01)
+        .requirement(req)
+        .build()
+        .unwrap();
+    report_of(&scn)
+}
+
+fn tube_boxes(r: &Report) -> usize {
+    r.partitions
+        .iter()
+        .filter_map(|p| p.tree.as_ref())
+        .flat_map(|t| &t.nodes)
+        .map(|n| n.agents[0].boxes.len())
+        .sum()
+}
+
+fn count(svg: &str, pat: &str) -> usize {
+    svg.matches(pat).count()
+}
+
+fn phase(r: &Report) -> PlotOptions {
+    let (x, y) = default_axes(r);
+    PlotOptions {
+        x,
+        y,
+        ..Default::default()
+    }
+}
+
+fn well_formed(svg: &str) {
+    assert!(
+        svg.trim_start().starts_with("<svg"),
+        "{}",
+        &svg[..80.min(svg.len())]
+    );
+    assert!(svg.trim_end().ends_with("</svg>"));
+}
+
+#[test]
+fn phase_plot_has_tubes_traces_labels_and_legend() {
+    let r = vdp(always("osc.y < 100"), 3.0);
+    assert_eq!(r.verdict, Verdict::Safe);
+    let svg = render_svg(&r, &phase(&r)).unwrap();
+    well_formed(&svg);
+    let n = tube_boxes(&r);
+    assert!(n >= 300, "{n}");
+    // A filled rectangle and a border per box.
+    assert!(
+        count(&svg, "<rect") >= 2 * n,
+        "{} rects for {n} boxes",
+        count(&svg, "<rect")
+    );
+    assert!(count(&svg, "<polyline") >= 5);
+    for s in [
+        "osc.x [m]",
+        "osc.y [m/s]",
+        "tube: osc/default",
+        "simulations",
+        "initial set",
+    ] {
+        assert!(svg.contains(s), "missing {s}");
+    }
+    assert!(svg.contains("vanderpol: verify \u{2014} safe"));
+    // Nothing violates `y < 100` in view.
+    assert!(!svg.contains("violates requirement"));
+    assert!(!svg.contains("counterexample"));
+}
+
+#[test]
+fn violated_requirement_is_shaded_and_the_counterexample_labelled() {
+    let r = vdp(always("osc.y < 2.42"), 2.0);
+    assert_eq!(r.verdict, Verdict::Unsafe);
+    let svg = render_svg(&r, &phase(&r)).unwrap();
+    well_formed(&svg);
+    for s in ["violates requirement", "counterexample"] {
+        assert!(svg.contains(s), "missing {s}");
+    }
+    assert!(svg.contains("fill=\"#D62728\""));
+    // The shaded cells are where y >= 2.42 for sure.
+    let x = super::axis(&r, "osc.x").unwrap();
+    let y = super::axis(&r, "osc.y").unwrap();
+    let (xr, yr) = Scene::collect(&r, &x, &y, 50).view_ranges();
+    let cells = shade::violation_cells(&r, &x, &y, xr, yr, &slot_hulls(&r));
+    assert!(!cells.is_empty());
+    assert!(cells.iter().all(|c| c.y[0] >= 2.42), "{cells:?}");
+    // Undecided cells are refined: the shading starts within a fine cell of the bound.
+    let low = cells.iter().map(|c| c.y[0]).fold(f64::MAX, f64::min);
+    assert!(low - 2.42 <= 1.01 * yr.width() / 300.0, "{low}");
+    let top = cells.iter().map(|c| c.y[1]).fold(f64::MIN, f64::max);
+    assert!(
+        (top - yr.hi).abs() < 1e-9,
+        "shading reaches the top: {top} vs {}",
+        yr.hi
+    );
+    // Row merging keeps it small.
+    assert!(cells.len() < 20, "{}", cells.len());
+}
+
+#[test]
+fn unsafe_items_shade_where_they_surely_hold() {
+    let r = vdp(
+        Requirement {
+            items: vec![RequirementItem::Unsafe(Expr::parse("osc.x > 1.8").unwrap())],
+        },
+        2.0,
+    );
+    let x = super::axis(&r, "osc.x").unwrap();
+    let y = super::axis(&r, "osc.y").unwrap();
+    let (xr, yr) = Scene::collect(&r, &x, &y, 50).view_ranges();
+    let cells = shade::violation_cells(&r, &x, &y, xr, yr, &slot_hulls(&r));
+    assert!(!cells.is_empty());
+    assert!(cells.iter().all(|c| c.x[0] > 1.8));
+}
+
+#[test]
+fn time_plot_colours_modes_of_a_bouncing_ball() {
+    let r = ball(Requirement::default());
+    let nodes: usize = r
+        .partitions
+        .iter()
+        .filter_map(|p| p.tree.as_ref())
+        .map(|t| t.nodes.len())
+        .sum();
+    assert!(nodes >= 3, "{nodes} nodes");
+    let opts = PlotOptions {
+        x: "t".into(),
+        y: "x".into(),
+        ..Default::default()
+    };
+    let svg = render_svg(&r, &opts).unwrap();
+    well_formed(&svg);
+    for s in [
+        "t [s]",
+        "ball.x",
+        "tube: ball/fall",
+        "tube: ball/rise",
+        "simulations",
+    ] {
+        assert!(svg.contains(s), "missing {s}");
+    }
+    assert!(
+        !svg.contains("initial set"),
+        "no initial set on a time plot"
+    );
+    assert!(count(&svg, "<rect") >= 2 * tube_boxes(&r));
+    // The default options give the same time plot of the first state.
+    assert_eq!(render_svg(&r, &PlotOptions::default()).unwrap(), svg);
+}
+
+#[test]
+fn box_requirements_are_drawn_on_their_variable_only() {
+    let piece = |t: [f64; 2], lo: f64, hi: f64| TimedBox {
+        t,
+        bounds: vec![("ball.x".into(), [lo, hi])],
+    };
+    let req = Requirement {
+        items: vec![RequirementItem::Boxes(vec![
+            piece([0.0, 1.5], 3.0, 11.0),
+            piece([1.5, 3.0], -0.5, f64::INFINITY),
+        ])],
+    };
+    let r = ball(req);
+    let x_plot = PlotOptions {
+        y: "ball.x".into(),
+        ..Default::default()
+    };
+    let svg = render_svg(&r, &x_plot).unwrap();
+    assert!(svg.contains("requirement R(t)"));
+    assert!(svg.contains("stroke=\"#1F77B4\""));
+    // The unbounded piece does not blow up the range.
+    let x = super::axis(&r, "t").unwrap();
+    let y = super::axis(&r, "ball.x").unwrap();
+    let (_, yr) = Scene::collect(&r, &x, &y, 50).view_ranges();
+    assert!(yr.hi < 13.0 && yr.lo > -2.0, "{yr:?}");
+    let v_plot = PlotOptions {
+        y: "ball.v".into(),
+        ..Default::default()
+    };
+    assert!(!render_svg(&r, &v_plot)
+        .unwrap()
+        .contains("requirement R(t)"));
+}
+
+#[test]
+fn unknown_variables_are_named() {
+    let r = vdp(Requirement::default(), 1.0);
+    for bad in ["osc.z", "z", "car.x"] {
+        let opts = PlotOptions {
+            y: bad.into(),
+            ..Default::default()
+        };
+        match render_svg(&r, &opts) {
+            Err(e @ PlotError::UnknownVariable { .. }) => {
+                let msg = e.to_string();
+                assert!(msg.contains(&format!("'{bad}'")), "{msg}");
+                assert!(
+                    msg.contains("osc.x") && msg.contains("osc.y") && msg.contains('t'),
+                    "{msg}"
+                );
+            }
+            other => panic!("{bad}: {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn default_axes_follow_hint_then_first_agent() {
+    let mut r = vdp(Requirement::default(), 1.0);
+    assert_eq!(default_axes(&r), ("osc.x".to_string(), "osc.y".to_string()));
+    r.plot.x = Some("t".into());
+    r.plot.y = Some("osc.y".into());
+    assert_eq!(default_axes(&r), ("t".to_string(), "osc.y".to_string()));
+    r.plot = Default::default();
+    r.agents[0].state_names.truncate(1);
+    assert_eq!(default_axes(&r), ("t".to_string(), "osc.x".to_string()));
+}
+
+#[test]
+fn json_round_trip_plots_the_same() {
+    let r = ball(Requirement {
+        items: vec![RequirementItem::Always(Expr::parse("ball.x < 9").unwrap())],
+    });
+    let json = serde_json::to_string(&r).unwrap();
+    let back: Report = serde_json::from_str(&json).unwrap();
+    for opts in [PlotOptions::default(), phase(&r)] {
+        let a = render_svg(&r, &opts).unwrap();
+        assert_eq!(a, render_svg(&back, &opts).unwrap());
+        assert_eq!(a, render_svg(&r, &opts).unwrap());
+    }
+}
+
+#[test]
+fn many_boxes_are_merged_soundly() {
+    let mut r = vdp(Requirement::default(), 3.0);
+    let p = r.partitions[0].clone();
+    r.partitions = vec![p; 20];
+    let total = tube_boxes(&r);
+    assert!(total > 4000);
+    let x = super::axis(&r, "osc.x").unwrap();
+    let y = super::axis(&r, "osc.y").unwrap();
+    let scene = Scene::collect(&r, &x, &y, 50);
+    assert!(
+        scene.tubes.len() <= 4000 && scene.tubes.len() >= total / 3,
+        "{}",
+        scene.tubes.len()
+    );
+    let tube = &r.partitions[0].tree.as_ref().unwrap().nodes[0].agents[0].boxes;
+    for i in 0..tube.len() {
+        let (lo, hi) = (tube.lo(i), tube.hi(i));
+        assert!(
+            scene.tubes.iter().any(|(_, g)| g.x[0] <= lo[0]
+                && hi[0] <= g.x[1]
+                && g.y[0] <= lo[1]
+                && hi[1] <= g.y[1]),
+            "box {i}"
+        );
+    }
+    let svg = render_svg(&r, &phase(&r)).unwrap();
+    assert!(svg.len() < 2_000_000, "{}", svg.len());
+}
+
+#[test]
+fn no_data_and_writing_files() {
+    let mut r = vdp(Requirement::default(), 1.0);
+    let path = std::env::temp_dir().join(format!("versa-plot-test-{}.svg", std::process::id()));
+    write_svg(&r, &PlotOptions::default(), &path).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::remove_file(&path).ok();
+    assert_eq!(text, render_svg(&r, &PlotOptions::default()).unwrap());
+    r.partitions.clear();
+    r.traces.clear();
+    r.counterexample = None;
+    assert!(matches!(
+        render_svg(&r, &PlotOptions::default()),
+        Err(PlotError::NoData { .. })
+    ));
+}

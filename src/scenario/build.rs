@@ -1,0 +1,440 @@
+//! From a parsed scenario file to a validated [`Scenario`] and the analyses'
+//! options; every error names its field path.
+
+use std::sync::Arc;
+
+use serde_json::Value;
+
+use super::registry::{Params, Registry};
+use super::spec::{AgentFile, OneOrMany, RequirementFile, ScenarioFile, SensorFile, VerifyFile};
+use crate::agents::{
+    Agent, ExprAgent, ExprAgentSpec, ExprControlSpec, ExprModeSpec, ExprTransitionSpec,
+};
+use crate::analysis::{FalsifyOptions, SimulateOptions, VerifyOptions};
+use crate::expr::{Bound, Expr};
+use crate::geom::{BoxN, Interval};
+use crate::hybrid::{AgentSpec, Layout, Scenario, ScenarioError};
+use crate::reach::{Bloat, Requirement, RequirementItem, TimedBox};
+use crate::report::PlotHint;
+use crate::sensors::{Ideal, NoisyBox, Sensor};
+
+/// A scenario file, validated: the scenario and the settings of each analysis.
+#[derive(Clone)]
+pub struct Loaded {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// `verify` settings.
+    pub verify: VerifyOptions,
+    /// Runs drawn beside the tubes in a `verify` result.
+    pub display_runs: usize,
+    /// `simulate` settings.
+    pub simulate: SimulateOptions,
+    /// `falsify` settings.
+    pub falsify: FalsifyOptions,
+    /// Preferred plot axes.
+    pub plot: PlotHint,
+}
+
+fn bad(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid {
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+/// Validate a parsed file and build everything.
+pub fn build(file: ScenarioFile, registry: &Registry) -> Result<Loaded, ScenarioError> {
+    if file.name.trim().is_empty() {
+        return Err(bad("name", "must not be empty"));
+    }
+    if file.agents.is_empty() {
+        return Err(bad("agents", "at least one agent is needed"));
+    }
+    let mut specs = Vec::with_capacity(file.agents.len());
+    for (i, a) in file.agents.iter().enumerate() {
+        specs.push(agent_spec(a, i, registry)?);
+    }
+    let layout = Layout::new(
+        specs.iter().map(|s| s.id.clone()).collect(),
+        specs
+            .iter()
+            .map(|s| s.agent.state_names().to_vec())
+            .collect(),
+    );
+    let requirement = match &file.requirement {
+        Some(r) => requirement(r, &layout)?,
+        None => Requirement::default(),
+    };
+    let mut b = Scenario::builder(file.name.clone())
+        .horizon(file.horizon)
+        .dt(file.dt)
+        .seed(file.seed)
+        .limits(file.limits)
+        .requirement(requirement);
+    if let Some(i) = file.integrator {
+        b = b.integrator(i);
+    }
+    for s in specs {
+        b = b.agent(s);
+    }
+    let scenario = b.build()?;
+    let verify = verify_options(&file.verify)?;
+    if file.simulate.runs == 0 {
+        return Err(bad("simulate.runs", "must be at least 1"));
+    }
+    file.falsify.validate().map_err(|m| bad("falsify", m))?;
+    for (axis, v) in [("plot.x", &file.plot.x), ("plot.y", &file.plot.y)] {
+        if let Some(v) = v {
+            let known = v == "t"
+                || parse_var(v)
+                    .and_then(|r| layout.resolve_global(&r))
+                    .is_some();
+            if !known {
+                return Err(bad(axis, format!("unknown variable '{v}'")));
+            }
+        }
+    }
+    Ok(Loaded {
+        scenario,
+        verify,
+        display_runs: file.verify.display_runs.unwrap_or(10),
+        simulate: file.simulate,
+        falsify: file.falsify,
+        plot: file.plot,
+    })
+}
+
+fn parse_var(s: &str) -> Option<crate::expr::VarRef> {
+    let e = Expr::parse(s).ok()?;
+    let vars = e.variables();
+    (vars.len() == 1 && e.source().trim() == vars[0].to_string()).then(|| vars[0].clone())
+}
+
+fn agent_spec(a: &AgentFile, i: usize, registry: &Registry) -> Result<AgentSpec, ScenarioError> {
+    let at = |f: &str| format!("agents[{i}].{f}");
+    let agent: Arc<dyn Agent> = if a.kind == "expr" {
+        Arc::new(expr_agent(a, i)?)
+    } else {
+        for (key, present) in [
+            ("states", a.states.is_some()),
+            ("modes", a.modes.is_some()),
+            ("control", a.control.is_some()),
+            ("units", a.units.is_some()),
+        ] {
+            if present {
+                return Err(bad(
+                    at(key),
+                    format!(
+                        "only 'expr' agents take '{key}' (this agent is '{}')",
+                        a.kind
+                    ),
+                ));
+            }
+        }
+        let factory = registry.get(&a.kind).ok_or_else(|| {
+            bad(
+                at("kind"),
+                format!(
+                    "unknown agent kind '{}' (known: {})",
+                    a.kind,
+                    registry.kinds().join(", ")
+                ),
+            )
+        })?;
+        let params = Params::new(&a.kind, &a.params, at("params"));
+        let agent = factory(&params)?;
+        params.finish()?;
+        agent
+    };
+    let init = init_box(a, i, agent.state_names())?;
+    let mode = match &a.mode {
+        Some(m) => m.clone(),
+        None => agent.mode_names()[0].clone(),
+    };
+    let sensor = sensor(a.sensor.as_ref(), i, agent.state_names())?;
+    Ok(AgentSpec {
+        id: a.id.clone(),
+        agent,
+        sensor,
+        mode,
+        init,
+    })
+}
+
+fn expr_agent(a: &AgentFile, i: usize) -> Result<ExprAgent, ScenarioError> {
+    let at = |f: &str| format!("agents[{i}].{f}");
+    let states = a
+        .states
+        .clone()
+        .ok_or_else(|| bad(at("states"), "an 'expr' agent needs its state names"))?;
+    let modes = a
+        .modes
+        .as_ref()
+        .ok_or_else(|| bad(at("modes"), "an 'expr' agent needs at least one mode"))?;
+    let mut params = Vec::new();
+    for (k, v) in &a.params {
+        let x = v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+            bad(
+                at(&format!("params.{k}")),
+                format!("must be a number, got {v}"),
+            )
+        })?;
+        params.push((k.clone(), x));
+    }
+    let spec = ExprAgentSpec {
+        states,
+        params,
+        modes: modes
+            .iter()
+            .map(|(name, m)| ExprModeSpec {
+                name: name.clone(),
+                flow: m.flow.iter().map(|(k, v)| (k.clone(), v.clone())).collect(),
+                transitions: m
+                    .transitions
+                    .iter()
+                    .map(|t| ExprTransitionSpec {
+                        to: t.to.clone(),
+                        guard: t.guard.clone(),
+                        reset: t
+                            .reset
+                            .iter()
+                            .map(|(k, v)| (k.clone(), v.clone()))
+                            .collect(),
+                    })
+                    .collect(),
+            })
+            .collect(),
+        control: a.control.as_ref().map(|c| ExprControlSpec {
+            period: c.period,
+            inputs: c
+                .inputs
+                .iter()
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect(),
+        }),
+    };
+    let agent = ExprAgent::new(&spec).map_err(|e| match e.field_and_message() {
+        (Some(f), m) => bad(at(&f), m),
+        (None, m) => bad(format!("agents[{i}]"), m),
+    })?;
+    match &a.units {
+        Some(u) => agent
+            .with_units(u.iter().map(|(k, v)| (k.clone(), v.clone())).collect())
+            .map_err(|e| match e.field_and_message() {
+                (Some(f), m) => bad(at(&f), m),
+                (None, m) => bad(at("units"), m),
+            }),
+        None => Ok(agent),
+    }
+}
+
+fn interval_of(v: &Value, field: &str) -> Result<Interval, ScenarioError> {
+    let pair = match v {
+        Value::Number(n) => {
+            let x = n.as_f64().unwrap_or(f64::NAN);
+            (x, x)
+        }
+        Value::Array(a) if a.len() == 2 => match (a[0].as_f64(), a[1].as_f64()) {
+            (Some(l), Some(h)) => (l, h),
+            _ => {
+                return Err(bad(
+                    field,
+                    format!("must be [lo, hi] with two numbers, got {v}"),
+                ))
+            }
+        },
+        _ => return Err(bad(field, format!("must be a number or [lo, hi], got {v}"))),
+    };
+    if !(pair.0.is_finite() && pair.1.is_finite()) {
+        return Err(bad(field, "bounds must be finite numbers"));
+    }
+    Interval::new(pair.0, pair.1).map_err(|e| bad(field, e.to_string()))
+}
+
+fn init_box(a: &AgentFile, i: usize, states: &[String]) -> Result<BoxN, ScenarioError> {
+    for k in a.init.keys() {
+        if !states.contains(k) {
+            return Err(bad(
+                format!("agents[{i}].init.{k}"),
+                format!("unknown state (states: {})", states.join(", ")),
+            ));
+        }
+    }
+    let mut ivs = Vec::with_capacity(states.len());
+    for s in states {
+        let v = a.init.get(s).ok_or_else(|| {
+            bad(
+                format!("agents[{i}].init"),
+                format!("missing state '{s}' (every state needs a value or [lo, hi])"),
+            )
+        })?;
+        ivs.push(interval_of(v, &format!("agents[{i}].init.{s}"))?);
+    }
+    BoxN::new(states.to_vec(), ivs).map_err(|e| bad(format!("agents[{i}].init"), e.to_string()))
+}
+
+fn sensor(
+    s: Option<&SensorFile>,
+    i: usize,
+    states: &[String],
+) -> Result<Arc<dyn Sensor>, ScenarioError> {
+    let at = |f: &str| format!("agents[{i}].sensor.{f}");
+    let Some(s) = s else {
+        return Ok(Arc::new(Ideal));
+    };
+    match s.kind.as_str() {
+        "ideal" => {
+            if s.width.is_some() {
+                return Err(bad(at("width"), "the ideal sensor takes no width"));
+            }
+            Ok(Arc::new(Ideal))
+        }
+        "noisy" => {
+            let w = s
+                .width
+                .as_ref()
+                .ok_or_else(|| bad(at("width"), "a noisy sensor needs a width"))?;
+            let widths: Vec<f64> = match w {
+                Value::Number(n) => vec![n.as_f64().unwrap_or(f64::NAN); states.len()],
+                Value::Object(m) => {
+                    if let Some(k) = m.keys().find(|k| !states.contains(k)) {
+                        return Err(bad(at(&format!("width.{k}")), "unknown state"));
+                    }
+                    let mut out = Vec::new();
+                    for st in states {
+                        out.push(match m.get(st) {
+                            None => 0.0,
+                            Some(v) => v.as_f64().ok_or_else(|| {
+                                bad(
+                                    at(&format!("width.{st}")),
+                                    format!("must be a number, got {v}"),
+                                )
+                            })?,
+                        });
+                    }
+                    out
+                }
+                other => {
+                    return Err(bad(
+                        at("width"),
+                        format!("must be a number or {{state: number}}, got {other}"),
+                    ))
+                }
+            };
+            Ok(Arc::new(
+                NoisyBox::new(widths).map_err(|e| bad(at("width"), e.to_string()))?,
+            ))
+        }
+        other => Err(bad(
+            at("kind"),
+            format!("unknown sensor kind '{other}' (known: ideal, noisy)"),
+        )),
+    }
+}
+
+fn requirement(r: &RequirementFile, layout: &Layout) -> Result<Requirement, ScenarioError> {
+    let mut items = Vec::new();
+    let list = |o: &Option<OneOrMany>, key: &str| -> Vec<(String, String)> {
+        match o {
+            None => vec![],
+            Some(OneOrMany::One(s)) => vec![(format!("requirement.{key}"), s.clone())],
+            Some(OneOrMany::Many(v)) => v
+                .iter()
+                .enumerate()
+                .map(|(j, s)| (format!("requirement.{key}[{j}]"), s.clone()))
+                .collect(),
+        }
+    };
+    for (is_unsafe, key) in [(false, "always"), (true, "unsafe")] {
+        let src = if is_unsafe { &r.unsafe_ } else { &r.always };
+        for (field, s) in list(src, key) {
+            let e = Expr::parse(&s).map_err(|e| bad(&field, e.to_string()))?;
+            e.bind(&|v| layout.resolve_global(v))
+                .and_then(Bound::expect_bool)
+                .map_err(|e| bad(&field, e.to_string()))?;
+            items.push(if is_unsafe {
+                RequirementItem::Unsafe(e)
+            } else {
+                RequirementItem::Always(e)
+            });
+        }
+    }
+    if !r.boxes.is_empty() {
+        let mut pieces = Vec::new();
+        for (j, b) in r.boxes.iter().enumerate() {
+            let at = |f: &str| format!("requirement.boxes[{j}].{f}");
+            interval_of(&serde_json::json!(b.t), &at("t"))?;
+            if b.bounds.is_empty() {
+                return Err(bad(at("box"), "must bound at least one variable"));
+            }
+            for (name, lh) in &b.bounds {
+                interval_of(&serde_json::json!(lh), &at(&format!("box.{name}")))?;
+                let known = parse_var(name)
+                    .and_then(|v| layout.resolve_global(&v))
+                    .is_some()
+                    && name != "t";
+                if !known {
+                    return Err(bad(
+                        at(&format!("box.{name}")),
+                        "unknown variable (write agent.state)",
+                    ));
+                }
+            }
+            pieces.push(TimedBox {
+                t: b.t,
+                bounds: b.bounds.iter().map(|(k, v)| (k.clone(), *v)).collect(),
+            });
+        }
+        items.push(RequirementItem::Boxes(pieces));
+    }
+    Ok(Requirement { items })
+}
+
+fn verify_options(v: &VerifyFile) -> Result<VerifyOptions, ScenarioError> {
+    let mut o = VerifyOptions::default();
+    if let Some(m) = &v.method {
+        o.dryvr.bloat = method(m).ok_or_else(|| {
+            bad(
+                "verify.method",
+                format!("unknown method '{m}' (known: dryvr, dryvr-pw)"),
+            )
+        })?;
+    }
+    if let Some(s) = v.samples {
+        o.dryvr.random_samples = s;
+    }
+    if let Some(a) = v.axis_samples {
+        o.dryvr.axis_samples = a;
+    }
+    if let Some(c) = v.corner_limit {
+        o.dryvr.corner_limit = c;
+    }
+    if let Some(f) = v.factor {
+        o.dryvr.factor = f;
+    }
+    o.dryvr.epsilon = v.epsilon;
+    o.dryvr.delta = v.delta;
+    if let Some(m) = v.max_refinements {
+        o.max_refinements = m;
+    }
+    if let Some(c) = v.counterexample_sims {
+        o.counterexample_sims = c;
+    }
+    o.dryvr.validate().map_err(|m| bad("verify", m))?;
+    if o.dryvr.random_count() == 0 && !o.dryvr.axis_samples {
+        return Err(bad(
+            "verify.samples",
+            "with axis_samples off, at least one random sample is needed",
+        ));
+    }
+    Ok(o)
+}
+
+/// The bloating of a method name (`dryvr` or `dryvr-pw`).
+pub fn method(name: &str) -> Option<Bloat> {
+    match name {
+        "dryvr" => Some(Bloat::PiecewiseExp),
+        "dryvr-pw" => Some(Bloat::Pointwise),
+        _ => None,
+    }
+}

@@ -1,0 +1,38 @@
+//! Scenario files: the JSON schema (serde, unknown keys rejected), its
+//! validation into a [`Scenario`](crate::hybrid::Scenario) with the analyses'
+//! settings, and the registry of agent kinds. Every error names the field
+//! it is about (`agents[0].init.x: ...`). The format is documented in
+//! `docs/scenario-format.md`.
+
+mod build;
+mod registry;
+pub mod spec;
+
+pub use build::{method, Loaded};
+pub use registry::{AgentFactory, Params, Registry};
+
+use std::path::Path;
+
+use crate::hybrid::ScenarioError;
+
+/// Parse and validate scenario JSON text with the agent kinds of `registry`.
+pub fn from_str(text: &str, registry: &Registry) -> Result<Loaded, ScenarioError> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    let file: spec::ScenarioFile = serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        ScenarioError::Invalid {
+            field: if path == "." { "(file)".into() } else { path },
+            message: e.into_inner().to_string(),
+        }
+    })?;
+    build::build(file, registry)
+}
+
+/// Read, parse and validate a scenario file.
+pub fn load(path: &Path, registry: &Registry) -> Result<Loaded, ScenarioError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Invalid {
+        field: "(file)".into(),
+        message: format!("cannot read {}: {e}", path.display()),
+    })?;
+    from_str(&text, registry)
+}

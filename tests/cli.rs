@@ -1,0 +1,321 @@
+//! The `versa` binary on the scenarios in `scenarios/` and the broken files in
+//! `tests/bad-scenarios/`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use versa::analysis::Verdict;
+use versa::reach::Guarantee;
+use versa::report::Report;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn versa(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_versa"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("run versa")
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("versa-cli-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn read_report(dir: &Path) -> Report {
+    let text = std::fs::read_to_string(dir.join("result.json")).expect("result.json");
+    serde_json::from_str(&text).expect("result.json parses as a Report")
+}
+
+fn svgs(dir: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "svg"))
+        .collect()
+}
+
+/// Run an analysis, check the exit status, the result file, the SVGs and the re-plot.
+fn analyse(cmd: &str, scenario: &str, extra: &[&str]) -> Report {
+    let dir = out_dir(&format!("{cmd}-{}", scenario.replace(['/', '.'], "_")));
+    let d = dir.to_str().unwrap();
+    let mut args = vec![cmd, scenario, "--out", d];
+    args.extend_from_slice(extra);
+    let o = versa(&args);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{cmd} {scenario}: {}\n{stdout}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(stdout.contains("verdict"), "{stdout}");
+    assert!(stdout.contains("guarantee"), "{stdout}");
+    let report = read_report(&dir);
+    let plots = svgs(&dir);
+    assert!(!plots.is_empty(), "no SVG written");
+    for p in &plots {
+        let s = std::fs::read_to_string(p).unwrap();
+        assert!(
+            s.starts_with("<svg") && s.trim_end().ends_with("</svg>"),
+            "{}",
+            p.display()
+        );
+    }
+    // The result file alone is enough to plot again.
+    let replot = dir.join("replot.svg");
+    let o = versa(&[
+        "plot",
+        dir.join("result.json").to_str().unwrap(),
+        "--out",
+        replot.to_str().unwrap(),
+    ]);
+    assert!(
+        o.status.success(),
+        "plot: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(std::fs::read_to_string(&replot)
+        .unwrap()
+        .starts_with("<svg"));
+    report
+}
+
+#[test]
+fn verify_verdicts_of_the_shipped_scenarios() {
+    for (file, verdict) in [
+        ("scenarios/vanderpol.json", Verdict::Safe),
+        ("scenarios/vanderpol-unsafe.json", Verdict::Unsafe),
+        ("scenarios/bouncing-ball.json", Verdict::Safe),
+        ("scenarios/quadrotor-arch.json", Verdict::Safe),
+        ("scenarios/platoon.json", Verdict::Safe),
+        ("scenarios/tracker-noisy.json", Verdict::Safe),
+    ] {
+        let r = analyse("verify", file, &[]);
+        assert_eq!(r.verdict, verdict, "{file}");
+        assert_eq!(r.analysis, "verify");
+        match (verdict, &r.guarantee) {
+            (Verdict::Safe, Guarantee::Probabilistic { samples, .. }) => assert!(*samples > 0),
+            (Verdict::Unsafe, Guarantee::Sound { .. }) => {
+                let c = r
+                    .counterexample
+                    .as_ref()
+                    .expect("counterexample in result.json");
+                assert!(!c.run.satisfied && !c.run.init.is_empty());
+            }
+            (v, g) => panic!("{file}: verdict {v} with guarantee {g:?}"),
+        }
+        assert!(!r.partitions.is_empty());
+        let node = &r.partitions[0].tree.as_ref().unwrap().nodes[0];
+        assert!(!node.agents[0].boxes.is_empty());
+        assert_eq!(r.state_names.len(), r.agents.len());
+    }
+}
+
+#[test]
+fn bouncing_ball_result_has_its_transitions() {
+    let r = analyse("verify", "scenarios/bouncing-ball.json", &[]);
+    assert!(r.summary.transitions >= 3, "{}", r.summary.transitions);
+    let tree = r.partitions[0].tree.as_ref().unwrap();
+    assert!(tree.nodes.iter().any(|n| n.transition.is_some()));
+}
+
+#[test]
+fn verify_flags_override_the_file() {
+    let r = analyse(
+        "verify",
+        "scenarios/vanderpol.json",
+        &["--method", "dryvr-pw", "--samples", "4"],
+    );
+    match r.guarantee {
+        Guarantee::Probabilistic {
+            method,
+            random_samples,
+            ..
+        } => {
+            assert_eq!(method, "dryvr-pw");
+            assert_eq!(random_samples, 4);
+        }
+        g => panic!("{g:?}"),
+    }
+}
+
+#[test]
+fn simulate_writes_every_trace() {
+    let r = analyse(
+        "simulate",
+        "scenarios/platoon.json",
+        &["--runs", "7", "--seed", "3"],
+    );
+    assert_eq!(r.traces.len(), 7 * 2);
+    assert!(r
+        .traces
+        .iter()
+        .all(|t| !t.points.is_empty() && t.points[0].len() == 3));
+    assert_eq!(r.verdict, Verdict::Safe);
+    let again = analyse(
+        "simulate",
+        "scenarios/platoon.json",
+        &["--runs", "7", "--seed", "3"],
+    );
+    assert_eq!(r.traces, again.traces, "same seed, same runs");
+    let unsafe_ = analyse(
+        "simulate",
+        "scenarios/vanderpol-unsafe.json",
+        &["--runs", "5"],
+    );
+    assert_eq!(unsafe_.verdict, Verdict::Unsafe);
+}
+
+#[test]
+fn falsify_finds_the_violation_that_exists() {
+    let r = analyse(
+        "falsify",
+        "scenarios/vanderpol-unsafe.json",
+        &["--budget", "50"],
+    );
+    assert_eq!(r.verdict, Verdict::Unsafe);
+    let f = r.falsify.unwrap();
+    assert!(f.best_robustness < 0.0 && f.simulations <= 50);
+    assert!(r.counterexample.is_some());
+}
+
+#[test]
+fn falsify_claims_nothing_when_there_is_nothing() {
+    let r = analyse("falsify", "scenarios/vanderpol.json", &["--budget", "60"]);
+    assert_eq!(r.verdict, Verdict::Unknown);
+    assert!(matches!(r.guarantee, Guarantee::None { .. }));
+    assert!(r.counterexample.is_none());
+    let f = r.falsify.unwrap();
+    assert_eq!(f.simulations, 60);
+    assert!(f.best_robustness > 0.0);
+}
+
+#[test]
+fn check_accepts_every_shipped_scenario() {
+    for e in std::fs::read_dir(root().join("scenarios")).unwrap() {
+        let p = e.unwrap().path();
+        let o = versa(&["check", p.to_str().unwrap()]);
+        assert!(
+            o.status.success(),
+            "{}: {}",
+            p.display(),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(String::from_utf8_lossy(&o.stdout).starts_with("ok:"));
+    }
+}
+
+#[test]
+fn fail_on_turns_the_verdict_into_an_exit_status() {
+    let d = out_dir("fail-on");
+    let o = versa(&[
+        "verify",
+        "scenarios/vanderpol-unsafe.json",
+        "--out",
+        d.to_str().unwrap(),
+        "--fail-on",
+        "unsafe",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let o = versa(&[
+        "verify",
+        "scenarios/vanderpol.json",
+        "--out",
+        d.to_str().unwrap(),
+        "--fail-on",
+        "unknown",
+    ]);
+    assert_eq!(o.status.code(), Some(0));
+}
+
+#[test]
+fn bad_scenarios_fail_clearly() {
+    let dir = root().join("tests/bad-scenarios");
+    let manifest = std::fs::read_to_string(dir.join("EXPECTED.tsv")).unwrap();
+    let mut n = 0;
+    for line in manifest
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+    {
+        let (file, expect) = line.split_once('\t').unwrap();
+        let path = dir.join(file);
+        let out = out_dir("bad");
+        for args in [
+            vec!["check", path.to_str().unwrap()],
+            vec![
+                "verify",
+                path.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        ] {
+            let cmd = args[0];
+            let o = versa(&args);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(
+                o.status.code(),
+                Some(2),
+                "{cmd} {file}: status {:?}, stderr {err}",
+                o.status
+            );
+            assert!(
+                err.contains(expect),
+                "{file}: expected `{expect}` in:\n{err}"
+            );
+            assert!(
+                !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
+                "{file}: {err}"
+            );
+            assert!(err.starts_with("error: "), "{file}: {err}");
+        }
+        n += 1;
+    }
+    assert!(n >= 20, "only {n} bad scenarios");
+    // Every file in the folder is in the manifest.
+    let files = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "json")
+        })
+        .count();
+    assert_eq!(files, n);
+}
+
+#[test]
+fn plot_rejects_unknown_variables_and_bad_files() {
+    let dir = out_dir("plot-bad");
+    let o = versa(&[
+        "verify",
+        "scenarios/vanderpol.json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let res = dir.join("result.json");
+    let o = versa(&[
+        "plot",
+        res.to_str().unwrap(),
+        "--x",
+        "osc.q",
+        "--out",
+        dir.join("x.svg").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("osc.q"));
+    let o = versa(&[
+        "plot",
+        "Cargo.toml",
+        "--out",
+        dir.join("y.svg").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a Versa result file"));
+}
