@@ -8,12 +8,14 @@
 
 mod aircraft;
 mod expr_agent;
+mod quadrotor;
 mod quadrotor_arch;
 mod transition;
 mod vanderpol;
 
 pub use aircraft::{approach_cone, Aircraft, GlidePath};
 pub use expr_agent::{ExprAgent, ExprAgentSpec, ExprControlSpec, ExprModeSpec, ExprTransitionSpec};
+pub use quadrotor::{Course, Gate, Quadrotor};
 pub use quadrotor_arch::ArchQuadrotor;
 pub use transition::Transition;
 pub use vanderpol::VanDerPol;

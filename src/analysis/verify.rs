@@ -314,14 +314,17 @@ fn dryvr_guarantee(leaves: &[Partition], d: &DryvrOptions, tubes: usize) -> Guar
         Bloat::PiecewiseExp => "dryvr",
         Bloat::Pointwise => "dryvr-pw",
     };
-    let others = match (d.axis_samples, d.corner_limit > 0) {
-        (true, true) => {
-            ", the others at the box's centre, axis extremes and (for small boxes) corners"
-        }
-        (true, false) => ", the others at the box's centre and axis extremes",
-        (false, true) => ", the others at the box's centre and (for small boxes) corners",
-        (false, false) => ", and the box's centre",
-    };
+    let mut kinds = vec!["the box's centre"];
+    if d.axis_samples {
+        kinds.push("its axis extremes");
+    }
+    if d.corner_limit > 0 {
+        kinds.push("all its corners when there are few");
+    }
+    if d.random_corners > 0 {
+        kinds.push("random corners");
+    }
+    let others = format!(", the others at {}", kinds.join(", "));
     let mut statement = format!(
         "each tube bloats a centre simulation by sensitivities measured on at least {samples} simulations \
          ({random} uniformly random{others}); trajectories whose sensitivity exceeds every sampled one may leave the tubes"

@@ -2,10 +2,12 @@
 
 mod boxn;
 mod interval;
+mod pipe;
 mod sampling;
 
 pub use boxn::BoxN;
 pub use interval::Interval;
+pub use pipe::{Obstacle, Pipe};
 pub use sampling::{halton, mix, rng_for, Rng};
 
 use thiserror::Error;

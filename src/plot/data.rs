@@ -31,6 +31,10 @@ pub(crate) struct Scene {
     pub(crate) init: Option<Rect>,
     /// Allowed regions of `boxes` requirements (infinite edge: the whole axis).
     pub(crate) req_boxes: Vec<Rect>,
+    /// A pipe requirement projected on the plot plane: one polygon per segment.
+    pub(crate) pipe: Vec<Vec<(f64, f64)>>,
+    /// Pipe obstacles projected on the plot plane.
+    pub(crate) obstacles: Vec<Vec<(f64, f64)>>,
     data_x: Span,
     data_y: Span,
 }
@@ -75,6 +79,8 @@ impl Scene {
             counterexample: Vec::new(),
             init: None,
             req_boxes: Vec::new(),
+            pipe: Vec::new(),
+            obstacles: Vec::new(),
             data_x: Span::EMPTY,
             data_y: Span::EMPTY,
         };
@@ -85,6 +91,7 @@ impl Scene {
         s.collect_traces(report, x.var, y.var, max_traces);
         s.collect_init(report, x.var, y.var);
         s.collect_req_boxes(report, x.var, y.var);
+        s.collect_pipes(report, x.var, y.var);
         s
     }
 
@@ -286,17 +293,86 @@ impl Scene {
                         .find(|(n, _)| resolve_var(report, n).ok() == Some(v))
                         .map(|(_, b)| *b)
                 };
+                // A variable the piece does not bound spans what the data
+                // reaches during the piece (so a time-indexed R draws as a
+                // sequence of rectangles along, say, x), else the whole axis.
                 let side = |v: Var| match v {
                     Var::Time => (p.t, false),
                     Var::State { .. } => match bound(v) {
                         Some(b) => (b, true),
-                        None => ([f64::NEG_INFINITY, f64::INFINITY], false),
+                        None => (
+                            range_during(report, v, p.t)
+                                .unwrap_or([f64::NEG_INFINITY, f64::INFINITY]),
+                            false,
+                        ),
                     },
                 };
                 let ((bx, hx), (by, hy)) = (side(x), side(y));
                 if (hx || hy) && bx[0] <= bx[1] && by[0] <= by[1] {
                     self.req_boxes.push(Rect { x: bx, y: by });
                 }
+            }
+        }
+    }
+
+    /// Pipe requirements whose variables include both axes: each segment as
+    /// the projection of its capsule's hull (a rectangle of half-width
+    /// `radius` around the projected segment, with square ends), and each
+    /// obstacle as its projected corners' hull.
+    fn collect_pipes(&mut self, report: &Report, x: Var, y: Var) {
+        for item in &report.requirement.items {
+            let RequirementItem::Pipe(p) = item else {
+                continue;
+            };
+            let axis = |v: Var| {
+                p.vars
+                    .iter()
+                    .position(|n| resolve_var(report, n).ok() == Some(v))
+            };
+            let (Some(ix), Some(iy)) = (axis(x), axis(y)) else {
+                continue;
+            };
+            let r = p.radius;
+            for w in p.path.windows(2) {
+                let (a, b) = ((w[0][ix], w[0][iy]), (w[1][ix], w[1][iy]));
+                let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+                let l = (dx * dx + dy * dy).sqrt();
+                let (ux, uy) = if l > 0.0 {
+                    (dx / l, dy / l)
+                } else {
+                    (1.0, 0.0)
+                };
+                let (nx, ny) = (-uy * r, ux * r);
+                let (ex, ey) = (ux * r, uy * r);
+                self.pipe.push(vec![
+                    (a.0 - ex + nx, a.1 - ey + ny),
+                    (b.0 + ex + nx, b.1 + ey + ny),
+                    (b.0 + ex - nx, b.1 + ey - ny),
+                    (a.0 - ex - nx, a.1 - ey - ny),
+                ]);
+                for q in [a, b] {
+                    self.data_x.add(q.0);
+                    self.data_y.add(q.1);
+                }
+            }
+            for o in &p.obstacles {
+                let (sn, cs) = o.yaw.sin_cos();
+                let mut pts: Vec<(f64, f64)> = (0..8)
+                    .map(|m| {
+                        let l = [
+                            if m & 1 == 0 { -o.half[0] } else { o.half[0] },
+                            if m & 2 == 0 { -o.half[1] } else { o.half[1] },
+                            if m & 4 == 0 { -o.half[2] } else { o.half[2] },
+                        ];
+                        let w = [
+                            o.centre[0] + cs * l[0] - sn * l[1],
+                            o.centre[1] + sn * l[0] + cs * l[1],
+                            o.centre[2] + l[2],
+                        ];
+                        (w[ix], w[iy])
+                    })
+                    .collect();
+                self.obstacles.push(convex_hull(&mut pts));
             }
         }
     }
@@ -328,4 +404,68 @@ impl Scene {
         }
         (pad(xr), pad(yr))
     }
+}
+
+/// The range of state variable `v` over the tube boxes and traces during `[t[0], t[1]]`.
+fn range_during(report: &Report, v: Var, t: [f64; 2]) -> Option<[f64; 2]> {
+    let Var::State { agent, index } = v else {
+        return None;
+    };
+    let id = &report.agents.get(agent)?.id;
+    let mut r: Option<[f64; 2]> = None;
+    let mut add = |lo: f64, hi: f64| {
+        if lo.is_finite() && hi.is_finite() {
+            r = Some(match r {
+                None => [lo, hi],
+                Some([a, b]) => [a.min(lo), b.max(hi)],
+            });
+        }
+    };
+    for node in report
+        .partitions
+        .iter()
+        .filter_map(|p| p.tree.as_ref())
+        .flat_map(|tr| &tr.nodes)
+    {
+        let Some(na) = node.agents.iter().find(|na| &na.agent == id) else {
+            continue;
+        };
+        for i in 0..na.boxes.len() {
+            let (t0, t1) = na.boxes.time(i);
+            if t1 >= t[0] && t0 <= t[1] {
+                add(na.boxes.lo(i)[index], na.boxes.hi(i)[index]);
+            }
+        }
+    }
+    for tr in report.traces.iter().filter(|tr| &tr.agent == id) {
+        for p in tr.points.iter().filter(|p| p[0] >= t[0] && p[0] <= t[1]) {
+            add(p[1 + index], p[1 + index]);
+        }
+    }
+    r
+}
+
+/// Convex hull of a few points (monotone chain), counter-clockwise.
+fn convex_hull(pts: &mut [(f64, f64)]) -> Vec<(f64, f64)> {
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| {
+        (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
+    };
+    let mut h: Vec<(f64, f64)> = Vec::new();
+    for pass in 0..2 {
+        let start = h.len();
+        let iter: Box<dyn Iterator<Item = &(f64, f64)>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for &p in iter {
+            while h.len() >= start + 2 && cross(h[h.len() - 2], h[h.len() - 1], p) <= 0.0 {
+                h.pop();
+            }
+            h.push(p);
+        }
+        h.pop();
+    }
+    h
 }

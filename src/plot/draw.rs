@@ -198,6 +198,20 @@ impl Figure<'_> {
             chart
                 .draw_series(s.req_boxes.iter().filter_map(|r| rect(r, req_edge)))
                 .map_err(err)?;
+            chart
+                .draw_series(
+                    s.pipe
+                        .iter()
+                        .map(|p| Polygon::new(p.clone(), REQ_BLUE.mix(0.12).filled())),
+                )
+                .map_err(err)?;
+            chart
+                .draw_series(
+                    s.obstacles
+                        .iter()
+                        .map(|p| Polygon::new(p.clone(), INK.mix(0.75).filled())),
+                )
+                .map_err(err)?;
 
             for (k, r) in &s.tubes {
                 let c = tube_colour(*k);

@@ -69,6 +69,12 @@ impl Figure<'_> {
         if !s.req_boxes.is_empty() {
             v.push(("requirement R(t)".into(), Marker::Fill(REQ_BLUE, 0.25)));
         }
+        if !s.pipe.is_empty() {
+            v.push(("requirement: pipe".into(), Marker::Fill(REQ_BLUE, 0.25)));
+        }
+        if !s.obstacles.is_empty() {
+            v.push(("gate frames".into(), Marker::Fill(INK, 0.75)));
+        }
         if shaded {
             v.push(("violates requirement".into(), Marker::Fill(VIOLET_RED, 0.3)));
         }

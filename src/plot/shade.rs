@@ -38,7 +38,7 @@ pub(crate) fn violation_cells(
         .filter_map(|it| match it {
             RequirementItem::Always(e) => Some((e.bind(&resolve).ok()?, Truth::False)),
             RequirementItem::Unsafe(e) => Some((e.bind(&resolve).ok()?, Truth::True)),
-            RequirementItem::Boxes(_) => None,
+            RequirementItem::Boxes(_) | RequirementItem::Pipe(_) => None,
         })
         .collect();
     if items.is_empty() || xr.is_empty() || yr.is_empty() || hulls.len() != lay.len() {

@@ -20,6 +20,7 @@
 //! hull of `c ± df` at both ends of `[t_k, t_{k+1}]` and of every sampled
 //! trace at both ends, so every training trace lies in the tube by construction.
 
+use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
 use crate::geom::{BoxN, Rng};
@@ -48,6 +49,10 @@ pub struct DryvrOptions {
     pub axis_samples: bool,
     /// Also simulate the box's corners when there are at most this many (0: never).
     pub corner_limit: usize,
+    /// Also simulate this many random corners (every dimension at one of its
+    /// bounds, drawn independently): extreme combinations that uniform points
+    /// almost never reach in many dimensions.
+    pub random_corners: usize,
     /// Multiply every bloat by this factor (≥ 1).
     pub factor: f64,
     /// When set with `delta`, `random_samples` is raised to `⌈ln(1/δ)/ε⌉`.
@@ -66,6 +71,7 @@ impl Default for DryvrOptions {
             random_samples: 10,
             axis_samples: true,
             corner_limit: 16,
+            random_corners: 10,
             factor: 1.0,
             epsilon: None,
             segment_periods: 20,
@@ -82,6 +88,7 @@ impl DryvrOptions {
             random_samples: 10,
             axis_samples: false,
             corner_limit: 0,
+            random_corners: 0,
             factor: 1.0,
             epsilon: None,
             segment_periods: 20,
@@ -163,6 +170,20 @@ pub fn sample_plan(init: &BoxN, opts: &DryvrOptions, rng: &mut Rng) -> SamplePla
             if v.len() > 1 {
                 points.extend(v);
             }
+        }
+    }
+    let all_corners = opts.corner_limit > 0
+        && init
+            .vertices(opts.corner_limit)
+            .is_some_and(|v| v.len() > 1);
+    if !all_corners {
+        for _ in 0..opts.random_corners {
+            let p: Vec<f64> = init
+                .intervals()
+                .iter()
+                .map(|iv| if rng.random::<bool>() { iv.hi } else { iv.lo })
+                .collect();
+            points.push(p);
         }
     }
     for _ in 0..opts.random_count() {

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::expr::{Binding, Bound, Expr, ExprError, Truth, VarRef};
-use crate::geom::Interval;
+use crate::geom::{Interval, Pipe};
 
 /// One requirement item. Variables are `agent.state` (or a bare state name
 /// when exactly one agent has it) and `t`.
@@ -17,6 +17,8 @@ pub enum RequirementItem {
     Unsafe(Expr),
     /// During each piece's time interval the state lies in its box.
     Boxes(Vec<TimedBox>),
+    /// Three position variables stay in a pipe and out of its obstacles.
+    Pipe(Pipe),
 }
 
 /// A box the state must stay in during a time interval.
@@ -43,6 +45,7 @@ enum BoundItem {
     Always(Bound),
     Unsafe(Bound),
     Boxes(Vec<(Interval, Vec<(usize, Interval)>)>),
+    Pipe([usize; 3], Pipe),
 }
 
 /// A requirement bound to a joint state layout (slot 0 is `t`).
@@ -121,6 +124,29 @@ impl Requirement {
                     }
                     BoundItem::Boxes(out)
                 }
+                RequirementItem::Pipe(pipe) => {
+                    let bad = |message: String| RequirementError::Box {
+                        index,
+                        piece: 0,
+                        message,
+                    };
+                    pipe.validate().map_err(bad)?;
+                    let mut slots = [0; 3];
+                    for (k, name) in pipe.vars.iter().enumerate() {
+                        let var = parse_var(name).ok_or_else(|| {
+                            bad(format!("pipe.vars[{k}]: '{name}' is not a variable name"))
+                        })?;
+                        match resolve(&var) {
+                            Some(Binding::Slot(s)) if s > 0 => slots[k] = s,
+                            _ => {
+                                return Err(bad(format!(
+                                    "pipe.vars[{k}]: unknown variable '{name}'"
+                                )))
+                            }
+                        }
+                    }
+                    BoundItem::Pipe(slots, pipe.clone())
+                }
             });
         }
         Ok(BoundRequirement { items })
@@ -160,6 +186,7 @@ impl BoundRequirement {
             BoundItem::Boxes(p) => p.iter().all(|(t, dims)| {
                 !t.contains(slots[0]) || dims.iter().all(|(s, iv)| iv.contains(slots[*s]))
             }),
+            BoundItem::Pipe(s, pipe) => pipe.holds([slots[s[0]], slots[s[1]], slots[s[2]]]),
         })
     }
 
@@ -178,6 +205,9 @@ impl BoundRequirement {
                             .map(|(s, iv)| (slots[*s] - iv.lo).min(iv.hi - slots[*s]))
                     })
                     .fold(f64::INFINITY, f64::min),
+                BoundItem::Pipe(s, pipe) => {
+                    pipe.robustness([slots[s[0]], slots[s[1]], slots[s[2]]])
+                }
             };
             r = r.min(v);
         }
@@ -212,6 +242,10 @@ impl BoundRequirement {
                         acc = acc.and(inside);
                     }
                     acc
+                }
+                BoundItem::Pipe(s, pipe) => {
+                    let (a, b, c) = (slots[s[0]], slots[s[1]], slots[s[2]]);
+                    pipe.box_truth([a.lo, b.lo, c.lo], [a.hi, b.hi, c.hi])
                 }
             };
             all = all.and(v);

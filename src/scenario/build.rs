@@ -387,6 +387,22 @@ fn requirement(r: &RequirementFile, layout: &Layout) -> Result<Requirement, Scen
         }
         items.push(RequirementItem::Boxes(pieces));
     }
+    if let Some(pipe) = &r.pipe {
+        pipe.validate().map_err(|m| bad("requirement.pipe", m))?;
+        for (k, name) in pipe.vars.iter().enumerate() {
+            let known = parse_var(name)
+                .and_then(|v| layout.resolve_global(&v))
+                .is_some()
+                && name != "t";
+            if !known {
+                return Err(bad(
+                    format!("requirement.pipe.vars[{k}]"),
+                    format!("unknown variable '{name}'"),
+                ));
+            }
+        }
+        items.push(RequirementItem::Pipe(pipe.clone()));
+    }
     Ok(Requirement { items })
 }
 
@@ -411,6 +427,9 @@ fn verify_options(v: &VerifyFile) -> Result<VerifyOptions, ScenarioError> {
     }
     if let Some(f) = v.factor {
         o.dryvr.factor = f;
+    }
+    if let Some(m) = v.segment_periods {
+        o.dryvr.segment_periods = m;
     }
     o.dryvr.epsilon = v.epsilon;
     o.dryvr.delta = v.delta;

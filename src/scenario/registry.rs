@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use serde_json::{Map, Value};
 
-use crate::agents::{Agent, Aircraft, ArchQuadrotor, GlidePath, VanDerPol};
+use crate::agents::{Agent, Aircraft, ArchQuadrotor, Course, GlidePath, Quadrotor, VanDerPol};
 use crate::hybrid::ScenarioError;
 
 /// The `params` object of one agent, with checked accessors.
@@ -115,7 +115,8 @@ impl Registry {
 
     /// The built-in kinds: `vanderpol` (`mu`, default 1), `aircraft`
     /// (`start_x/y/z`, `slope_deg`, `heading`, `speed`, `period`; defaults the
-    /// paper's approach) and `quadrotor-arch` (`u1`, default 1;
+    /// paper's approach), `quadrotor` (the DroneRace drone on the lab
+    /// course: `speed` 0.5 m/s, `period` 0.05 s) and `quadrotor-arch` (`u1`, default 1;
     /// `setpoint_state`, default false).
     pub fn with_builtins() -> Registry {
         let mut r = Registry::new();
@@ -139,6 +140,18 @@ impl Registry {
                 return Err(p.error("period", "must be positive"));
             }
             Ok(Arc::new(Aircraft::new(path, period)) as Arc<dyn Agent>)
+        });
+        r.register("quadrotor", |p| {
+            let mut course = Course::lab();
+            course.speed = p.f64_or("speed", course.speed)?;
+            if course.speed <= 0.0 {
+                return Err(p.error("speed", "must be positive"));
+            }
+            let period = p.f64_or("period", 0.05)?;
+            if period <= 0.0 {
+                return Err(p.error("period", "must be positive"));
+            }
+            Ok(Arc::new(Quadrotor::new(course, Some(period))) as Arc<dyn Agent>)
         });
         r.register("quadrotor-arch", |p| {
             let u1 = p.f64_or("u1", 1.0)?;

@@ -149,6 +149,9 @@ pub struct RequirementFile {
     /// Time-indexed boxes.
     #[serde(default)]
     pub boxes: Vec<TimedBoxFile>,
+    /// A pipe (with obstacles) that three position variables stay in.
+    #[serde(default)]
+    pub pipe: Option<crate::geom::Pipe>,
 }
 
 /// One string or a list of them.
@@ -203,6 +206,9 @@ pub struct VerifyFile {
     /// Concrete simulations per unresolved partition.
     #[serde(default)]
     pub counterexample_sims: Option<usize>,
+    /// Set-valued sensors: control periods per reach segment.
+    #[serde(default)]
+    pub segment_periods: Option<usize>,
     /// Simulations drawn beside the tubes in the result.
     #[serde(default)]
     pub display_runs: Option<usize>,

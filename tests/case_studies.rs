@@ -1,0 +1,176 @@
+//! The two case studies of the paper with ideal and noisy sensors: verdicts,
+//! gate transitions, and at least 500 seeded closed-loop simulations per
+//! scenario inside the computed tubes.
+
+mod common;
+
+use std::path::PathBuf;
+
+use common::points_inside;
+use versa::agents::{approach_cone, Course, GlidePath};
+use versa::analysis::{simulate, verify, SimulateOptions, Verdict, VerifyOptions, VerifyResult};
+use versa::reach::RequirementItem;
+use versa::scenario::{self, Loaded, Registry};
+
+fn load(name: &str) -> Loaded {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(name);
+    scenario::load(&p, &Registry::with_builtins()).unwrap()
+}
+
+/// Verify (with the file's settings, or no refinement) and check that 500 runs lie in the tubes.
+fn verify_and_contain(name: &str, refine: Option<usize>) -> VerifyResult {
+    let l = load(name);
+    let mut opts = l.verify.clone();
+    if let Some(r) = refine {
+        opts.max_refinements = r;
+    }
+    let res = verify(&l.scenario, &opts).unwrap();
+    let sims = simulate(
+        &l.scenario,
+        &SimulateOptions {
+            runs: 500,
+            seed: Some(2024),
+        },
+    );
+    let (inside, total) = points_inside(&res, &sims.runs, l.scenario.dt);
+    eprintln!(
+        "{name}: {} — {inside}/{total} simulation points inside the tubes, {} nodes, {} violating runs of 500",
+        res.verdict, res.stats.nodes, sims.violated
+    );
+    assert_eq!(inside, total, "{name}: simulations outside the tubes");
+    if res.verdict == Verdict::Safe {
+        assert_eq!(sims.violated, 0);
+    }
+    res
+}
+
+#[test]
+fn autoland_x01_is_safe_with_ideal_perception() {
+    let res = verify_and_contain("autoland.json", None);
+    assert_eq!(res.verdict, Verdict::Safe);
+}
+
+#[test]
+fn autoland_x02_has_a_counterexample() {
+    let res = verify_and_contain("autoland-x02.json", Some(0));
+    assert_eq!(res.verdict, Verdict::Unsafe);
+    let c = res.counterexample.unwrap();
+    // The witness starts far from the glide path's height: it cannot recover in time.
+    let z0 = c.run.init[0][2];
+    assert!((z0 - 120.0).abs() > 8.0, "z0 = {z0}");
+    assert!(c.run.violation_time.unwrap() > 60.0);
+}
+
+#[test]
+fn autoland_x01_with_a_noisy_sensor() {
+    let res = verify_and_contain("autoland-noisy.json", Some(0));
+    let ideal = verify(
+        &load("autoland.json").scenario,
+        &VerifyOptions {
+            max_refinements: 0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let width = |r: &VerifyResult| {
+        let b = &r.partitions[0].tree.as_ref().unwrap().nodes[0].agents[0].boxes;
+        let i = b.len() - 1;
+        b.hi(i)[2] - b.lo(i)[2]
+    };
+    eprintln!(
+        "final z width: ideal {:.3} m, noisy {:.3} m",
+        width(&ideal),
+        width(&res)
+    );
+    assert!(width(&res) > width(&ideal));
+    // With refinement the noisy X01 is proved (see docs/case-studies.md).
+    let l = load("autoland-noisy.json");
+    assert_eq!(
+        verify(&l.scenario, &l.verify).unwrap().verdict,
+        Verdict::Safe
+    );
+}
+
+#[test]
+fn droneracing_is_safe_through_its_gates() {
+    let res = verify_and_contain("droneracing.json", None);
+    assert_eq!(res.verdict, Verdict::Safe);
+    let tree = res.partitions[0].tree.as_ref().unwrap();
+    for m in ["gate1", "gate2", "gate3", "gate4", "exit"] {
+        assert!(
+            tree.nodes.iter().any(|n| n.agents[0].mode == m),
+            "no node in mode {m}"
+        );
+    }
+    let first = tree
+        .nodes
+        .iter()
+        .find(|n| n.agents[0].mode == "gate2")
+        .unwrap();
+    assert_eq!(first.transition.as_ref().unwrap().from, "gate1");
+}
+
+#[test]
+fn noisy_droneracing_states_its_verdict() {
+    let l = load("droneracing-noisy.json");
+    let res = verify(&l.scenario, &l.verify).unwrap();
+    // Noise widens the tubes; the entry windows at the gates multiply the nodes until the bound.
+    assert_eq!(res.verdict, Verdict::Unknown);
+    assert!(
+        res.partitions[0].reason.contains("node bound"),
+        "{}",
+        res.partitions[0].reason
+    );
+}
+
+#[test]
+fn the_scenario_files_hold_the_documented_requirements() {
+    for f in [
+        "autoland.json",
+        "autoland-x02.json",
+        "autoland-noisy.json",
+        "autoland-x02-noisy.json",
+    ] {
+        let l = load(f);
+        let RequirementItem::Boxes(pieces) = &l.scenario.requirement.items[0] else {
+            panic!("{f}: expected boxes");
+        };
+        let cone = approach_cone(&GlidePath::default(), 120.0, 5.0, (10.0, 2.0), (25.0, 3.0));
+        assert_eq!(pieces.len(), cone.len());
+        for (p, (t0, t1, y, z)) in pieces.iter().zip(&cone) {
+            assert_eq!(p.t, [*t0, *t1]);
+            let get = |v: &str| p.bounds.iter().find(|(n, _)| n == v).unwrap().1;
+            for (a, b) in [(get("plane.y"), y), (get("plane.z"), z)] {
+                assert!(
+                    (a[0] - b[0]).abs() < 1e-5 && (a[1] - b[1]).abs() < 1e-5,
+                    "{f}: {a:?} vs {b:?}"
+                );
+            }
+        }
+    }
+    for f in ["droneracing.json", "droneracing-noisy.json"] {
+        let l = load(f);
+        let RequirementItem::Pipe(p) = &l.scenario.requirement.items[0] else {
+            panic!("{f}: expected a pipe");
+        };
+        let want = Course::lab().pipe("drone", 0.45, 0.5, 0.05);
+        assert_eq!(p.radius, want.radius);
+        assert_eq!(p.obstacles.len(), want.obstacles.len());
+        for (a, b) in p.path.iter().zip(&want.path) {
+            assert!(
+                a.iter().zip(b).all(|(u, v)| (u - v).abs() < 1e-8),
+                "{f}: path {a:?} vs {b:?}"
+            );
+        }
+        for (a, b) in p.obstacles.iter().zip(&want.obstacles) {
+            assert!(a
+                .centre
+                .iter()
+                .zip(&b.centre)
+                .all(|(u, v)| (u - v).abs() < 1e-8));
+            assert!((a.yaw - b.yaw).abs() < 1e-8);
+        }
+    }
+}
