@@ -255,7 +255,25 @@ pub fn render_svg(report: &Report, opts: &PlotOptions) -> Result<String, PlotErr
             y: y.name,
         });
     }
-    let (xr, yr) = scene.view_ranges();
+    let (mut xr, mut yr) = scene.view_ranges();
+    let ratio = xr.width() / yr.width();
+    if same_length_unit(report, x.var, y.var) && (0.2..5.0).contains(&ratio) {
+        // Two positions in one length unit and of comparable extent (a top or
+        // side view of a course): equal scales, so distances and angles read
+        // true. (A 3° glide path would flatten to a line: left alone.)
+        let (pw, ph) = (
+            opts.width.max(160) as f64 - 90.0,
+            opts.height.max(120) as f64 - 80.0,
+        );
+        let per_px = (xr.width() / pw).max(yr.width() / ph);
+        let grow = |s: &mut span::Span, px: f64| {
+            let extra = 0.5 * (per_px * px - s.width());
+            s.lo -= extra;
+            s.hi += extra;
+        };
+        grow(&mut xr, pw);
+        grow(&mut yr, ph);
+    }
     let title = opts.title.clone().unwrap_or_else(|| {
         format!(
             "{}: {} \u{2014} {}",
@@ -284,4 +302,20 @@ pub fn write_svg(report: &Report, opts: &PlotOptions, path: &Path) -> Result<(),
     let svg = render_svg(report, opts)?;
     std::fs::write(path, svg)?;
     Ok(())
+}
+
+/// Whether two state variables share a length unit (m, cm, mm, km).
+fn same_length_unit(report: &Report, x: Var, y: Var) -> bool {
+    let unit = |v: Var| match v {
+        Var::State { agent, index } => report
+            .agents
+            .get(agent)
+            .and_then(|a| a.units.get(index))
+            .cloned(),
+        Var::Time => None,
+    };
+    match (unit(x), unit(y)) {
+        (Some(a), Some(b)) => a == b && matches!(a.as_str(), "m" | "cm" | "mm" | "km"),
+        _ => false,
+    }
 }
