@@ -94,6 +94,12 @@ fn autoland_x01_with_a_noisy_sensor() {
 }
 
 #[test]
+fn autoland_x02_with_a_noisy_sensor_has_a_counterexample() {
+    let res = verify_and_contain("autoland-x02-noisy.json", Some(0));
+    assert_eq!(res.verdict, Verdict::Unsafe);
+}
+
+#[test]
 fn droneracing_is_safe_through_its_gates() {
     let res = verify_and_contain("droneracing.json", None);
     assert_eq!(res.verdict, Verdict::Safe);

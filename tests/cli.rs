@@ -20,8 +20,11 @@ fn versa(args: &[&str]) -> Output {
         .expect("run versa")
 }
 
+/// A fresh output folder, unique per call (tests run in parallel).
 fn out_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("versa-cli-test-{}-{name}", std::process::id()));
+    static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let d = std::env::temp_dir().join(format!("versa-cli-test-{}-{n}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
 }
