@@ -4,7 +4,7 @@ mod common;
 
 use std::sync::Arc;
 
-use common::{spec, spec_with};
+use common::{bouncing_ball_spec, spec, spec_with};
 use versa::agents::{
     ExprAgent, ExprAgentSpec, ExprControlSpec, ExprModeSpec, ExprTransitionSpec, VanDerPol,
 };
@@ -307,22 +307,4 @@ fn a_reset_that_diverges_is_reported_not_hidden() {
         "{}",
         res.partitions[0].reason
     );
-}
-
-fn bouncing_ball_spec() -> ExprAgentSpec {
-    let s = |a: &str, b: &str| (a.to_string(), b.to_string());
-    ExprAgentSpec {
-        states: vec!["x".into(), "v".into()],
-        params: vec![("g".into(), 9.81)],
-        modes: vec![ExprModeSpec {
-            name: "fly".into(),
-            flow: vec![s("x", "v"), s("v", "-g")],
-            transitions: vec![ExprTransitionSpec {
-                to: "fly".into(),
-                guard: "x <= 0 && v < 0".into(),
-                reset: vec![s("v", "-v")],
-            }],
-        }],
-        control: None,
-    }
 }

@@ -31,10 +31,10 @@ pub fn spec_with(
     }
 }
 
-/// The bouncing ball: `x' = v, v' = -g`; on `x <= 0 && v < 0`, `x := 0, v := -c v`.
-pub fn bouncing_ball() -> ExprAgent {
+/// The bouncing ball's definition: `x' = v, v' = -g`; on `x <= 0 && v < 0`, `x := 0, v := -c v`.
+pub fn bouncing_ball_spec() -> ExprAgentSpec {
     let s = |a: &str, b: &str| (a.to_string(), b.to_string());
-    ExprAgent::new(&ExprAgentSpec {
+    ExprAgentSpec {
         states: vec!["x".into(), "v".into()],
         params: vec![("g".into(), 9.81), ("c".into(), 0.8)],
         modes: vec![ExprModeSpec {
@@ -47,8 +47,12 @@ pub fn bouncing_ball() -> ExprAgent {
             }],
         }],
         control: None,
-    })
-    .unwrap()
+    }
+}
+
+/// The bouncing ball as an agent.
+pub fn bouncing_ball() -> ExprAgent {
+    ExprAgent::new(&bouncing_ball_spec()).unwrap()
 }
 
 /// Count the simulation points that lie inside a tube of the verify result
