@@ -104,6 +104,14 @@ pub fn build(file: ScenarioFile, registry: &Registry) -> Result<Loaded, Scenario
     })
 }
 
+/// Whether `name` is a state variable of the scenario (`agent.state`, or a bare unique state name).
+fn is_state_var(name: &str, layout: &Layout) -> bool {
+    name != "t"
+        && parse_var(name)
+            .and_then(|v| layout.resolve_global(&v))
+            .is_some()
+}
+
 fn parse_var(s: &str) -> Option<crate::expr::VarRef> {
     let e = Expr::parse(s).ok()?;
     let vars = e.variables();
@@ -369,11 +377,7 @@ fn requirement(r: &RequirementFile, layout: &Layout) -> Result<Requirement, Scen
             }
             for (name, lh) in &b.bounds {
                 interval_of(&serde_json::json!(lh), &at(&format!("box.{name}")))?;
-                let known = parse_var(name)
-                    .and_then(|v| layout.resolve_global(&v))
-                    .is_some()
-                    && name != "t";
-                if !known {
+                if !is_state_var(name, layout) {
                     return Err(bad(
                         at(&format!("box.{name}")),
                         "unknown variable (write agent.state)",
@@ -390,11 +394,7 @@ fn requirement(r: &RequirementFile, layout: &Layout) -> Result<Requirement, Scen
     if let Some(pipe) = &r.pipe {
         pipe.validate().map_err(|m| bad("requirement.pipe", m))?;
         for (k, name) in pipe.vars.iter().enumerate() {
-            let known = parse_var(name)
-                .and_then(|v| layout.resolve_global(&v))
-                .is_some()
-                && name != "t";
-            if !known {
+            if !is_state_var(name, layout) {
                 return Err(bad(
                     format!("requirement.pipe.vars[{k}]"),
                     format!("unknown variable '{name}'"),
