@@ -120,15 +120,32 @@ fn droneracing_is_safe_through_its_gates() {
 
 #[test]
 fn noisy_droneracing_states_its_verdict() {
-    let l = load("droneracing-noisy.json");
-    let res = verify(&l.scenario, &l.verify).unwrap();
-    // Noise widens the tubes; the entry windows at the gates multiply the nodes until the bound.
+    let res = verify_and_contain("droneracing-noisy.json", None);
+    // The tree is complete (every gate passed, no bound hit); the noise widens
+    // the tubes until some boxes straddle the pipe's wall.
     assert_eq!(res.verdict, Verdict::Unknown);
-    assert!(
-        res.partitions[0].reason.contains("node bound"),
-        "{}",
-        res.partitions[0].reason
+    let reason = &res.partitions[0].reason;
+    assert!(reason.contains("partly outside"), "{reason}");
+    let tree = res.partitions[0].tree.as_ref().unwrap();
+    assert!(tree.incomplete.is_none(), "{:?}", tree.incomplete);
+    assert!(tree.nodes.iter().any(|n| n.agents[0].mode == "exit"));
+    // Tubes grow with the noise: compare the first gate's crossing with the ideal run.
+    let ideal = verify(
+        &load("droneracing.json").scenario,
+        &VerifyOptions::default(),
+    )
+    .unwrap();
+    let spread = |r: &VerifyResult| {
+        let t = r.partitions[0].tree.as_ref().unwrap();
+        let c = t.nodes[1].transition.as_ref().unwrap().time;
+        c[1] - c[0]
+    };
+    eprintln!(
+        "first gate entry window: ideal {:.2} s, noisy {:.2} s",
+        spread(&ideal),
+        spread(&res)
     );
+    assert!(spread(&res) > spread(&ideal));
 }
 
 #[test]

@@ -52,6 +52,7 @@
 
 mod ast;
 mod bind;
+mod contract;
 mod eval;
 mod lexer;
 mod parser;

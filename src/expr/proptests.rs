@@ -258,6 +258,20 @@ proptest! {
             }
         }
     }
+
+    #[test]
+    fn contraction_keeps_every_satisfying_point(t in bool_tree(), (x, xs) in point_and_box()) {
+        let src = print_bool(&t);
+        let b = compile(&src).expect_bool().unwrap();
+        let (h, defined) = reference_bool(&t, &x);
+        if h && defined {
+            let mut c = xs.clone();
+            prop_assert!(b.contract(&mut c), "{src}: emptied a box holding {x:?}");
+            for (v, iv) in x.iter().zip(&c) {
+                prop_assert!(iv.contains(*v), "{src}: {iv} lost {v} (box {xs:?} -> {c:?})");
+            }
+        }
+    }
 }
 
 proptest! {

@@ -6,6 +6,8 @@
 //! guard is *true* on the whole box. For each run of consecutive hit boxes a
 //! child is made: its initial set is the hull of the reset applied (with
 //! interval arithmetic, sound for any reset expression) to the run's boxes,
+//! each first narrowed to its part where the guard can hold (HC4
+//! contraction: a trajectory switches at a step where the guard holds),
 //! and since its members enter at different times across the run, the
 //! child's tubes are smeared over the run's length (exact for time-invariant
 //! dynamics). The parent's tubes end at the first box entirely inside a guard.
@@ -331,6 +333,13 @@ pub fn reach_tree(
                 let dim = p.init[a].dim();
                 let mut ivs: Option<Vec<Interval>> = None;
                 for s in &joints[ks..=ke] {
+                    // A trajectory switching at this step satisfies the guard
+                    // here, so only the box's part inside the guard jumps.
+                    let mut s = s.clone();
+                    if !tr.guard.contract(&mut s) {
+                        continue;
+                    }
+                    let s = &s;
                     let mut x: Vec<Interval> = s[off..off + dim].to_vec();
                     for (i, e) in &tr.reset {
                         x[*i] = e.eval_interval(s);
@@ -340,7 +349,10 @@ pub fn reach_tree(
                         Some(acc) => acc.iter().zip(&x).map(|(u, v)| u.hull(v)).collect(),
                     });
                 }
-                let reset = ivs.expect("a chunk has at least one box");
+                let Some(reset) = ivs else {
+                    // No box of the chunk can satisfy the guard.
+                    continue;
+                };
                 if reset
                     .iter()
                     .any(|i| i.is_nan() || !i.lo.is_finite() || !i.hi.is_finite())
