@@ -10,6 +10,7 @@
 
 pub mod agents;
 pub mod analysis;
+pub mod contracts;
 pub mod expr;
 pub mod geom;
 pub mod hybrid;

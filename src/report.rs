@@ -44,6 +44,9 @@ pub struct AgentInfo {
     pub modes: Vec<String>,
     /// Sensor kind.
     pub sensor: String,
+    /// What the verdict assumes about the sensor (a perception contract's conformance).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub assumption: Option<String>,
 }
 
 /// One agent's trajectory in one run.
@@ -165,6 +168,7 @@ impl Report {
                     units,
                     modes: a.agent.mode_names().to_vec(),
                     sensor: a.sensor.kind().to_string(),
+                    assumption: a.sensor.assumption(),
                     state_names: names,
                 }
             })

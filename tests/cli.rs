@@ -322,3 +322,111 @@ fn plot_rejects_unknown_variables_and_bad_files() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a Versa result file"));
 }
+
+#[test]
+fn contract_learn_then_check_then_verify_with_the_file() {
+    let d = out_dir("contract");
+    let o = versa(&[
+        "contract",
+        "learn",
+        "tests/data/verify-with-observer.json",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(stdout.contains("joint conformance"), "{stdout}");
+    for f in [
+        "contract.json",
+        "training.csv",
+        "validation.csv",
+        "band-x.svg",
+        "band-theta.svg",
+    ] {
+        assert!(d.join(f).is_file(), "{f} missing");
+    }
+    // The contract checked on its own validation data gives the conformance the learner reported.
+    let c = versa::contracts::Contract::load(&d.join("contract.json")).unwrap();
+    let o = versa(&[
+        "contract",
+        "check",
+        d.join("contract.json").to_str().unwrap(),
+        "--data",
+        d.join("validation.csv").to_str().unwrap(),
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0));
+    let v = c.validation.unwrap();
+    assert!(
+        out.contains(&format!("{:.2} % of {}", 100.0 * v.joint, v.samples)),
+        "{out}"
+    );
+    // A scenario that uses the file verifies.
+    let mut s: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("tests/data/verify-with-observer.json")).unwrap(),
+    )
+    .unwrap();
+    s["agents"][0]["sensor"] =
+        serde_json::json!({"kind": "contract", "path": d.join("contract.json")});
+    let scn = d.join("with-contract.json");
+    std::fs::write(&scn, s.to_string()).unwrap();
+    let vd = d.join("verify");
+    let o = versa(&[
+        "verify",
+        scn.to_str().unwrap(),
+        "--out",
+        vd.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(read_report(&vd).verdict, Verdict::Safe);
+    // A contract check against data with other columns is a clear error.
+    let o = versa(&[
+        "contract",
+        "check",
+        d.join("contract.json").to_str().unwrap(),
+        "--data",
+        "tests/bad-scenarios/EXPECTED.tsv",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a versa data file"));
+}
+
+#[test]
+fn an_observer_simulates_but_cannot_verify() {
+    let d = out_dir("observer");
+    let o = versa(&[
+        "simulate",
+        "tests/data/verify-with-observer.json",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = versa(&[
+        "verify",
+        "tests/data/verify-with-observer.json",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("has no set semantics: use a perception contract"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"));
+}

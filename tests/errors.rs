@@ -255,7 +255,8 @@ fn bad_sensors_and_periods() {
         e.starts_with("agents[0].sensor:") && e.contains("expects 1"),
         "{e}"
     );
-    let e = err(Scenario::builder("t")
+    // A pipeline simulates, but verify says it needs set semantics (a contract).
+    let scn = Scenario::builder("t")
         .agent(spec_with(
             "a",
             Arc::new(controlled(0.1)),
@@ -263,11 +264,16 @@ fn bad_sensors_and_periods() {
             "m",
             init.clone(),
         ))
-        .horizon(1.0));
-    assert!(
-        e.starts_with("agents[0].sensor:") && e.contains("no set semantics"),
-        "{e}"
-    );
+        .horizon(1.0)
+        .build()
+        .unwrap();
+    let sims = versa::analysis::simulate(&scn, &Default::default());
+    assert_eq!(sims.runs.len(), 10);
+    let e = match versa::analysis::verify(&scn, &Default::default()) {
+        Ok(_) => panic!("verify must refuse a sensor without set semantics"),
+        Err(e) => e.to_string(),
+    };
+    assert!(e.contains("no set semantics"), "{e}");
     let e = err(Scenario::builder("t")
         .agent(spec("a", Arc::new(controlled(0.015)), "m", init))
         .horizon(1.0)

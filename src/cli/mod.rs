@@ -1,6 +1,7 @@
 //! Flags, and the glue from a command to an analysis, its result file, its
 //! plots and its summary.
 
+mod contract;
 mod progress;
 mod summary;
 
@@ -76,6 +77,9 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Learn a perception contract, or check one against data.
+    #[command(subcommand)]
+    Contract(contract::ContractCommand),
     /// Plot a result file.
     Plot {
         /// A `result.json` written by simulate, verify or falsify.
@@ -107,6 +111,10 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Check { scenario } => {
             let loaded = load(&scenario)?;
             summary::check(&scenario, &loaded);
+            return Ok(ExitCode::SUCCESS);
+        }
+        Command::Contract(cmd) => {
+            contract::run(cmd)?;
             return Ok(ExitCode::SUCCESS);
         }
         Command::Plot { result, x, y, out } => {

@@ -20,3 +20,20 @@ pub fn spin<T>(what: &str, f: impl FnOnce() -> T) -> T {
     pb.finish_and_clear();
     out
 }
+
+/// Run `f` with a progress bar of `total` steps; `f` gets a callback that advances it.
+pub fn count<T>(what: &str, total: u64, f: impl FnOnce(&(dyn Fn(u64) + Sync)) -> T) -> T {
+    if !std::io::stderr().is_terminal() {
+        return f(&|_| {});
+    }
+    let pb = ProgressBar::new(total);
+    pb.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed} (eta {eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    let out = f(&|n| pb.inc(n));
+    pb.finish_and_clear();
+    out
+}

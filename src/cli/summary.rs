@@ -62,6 +62,11 @@ pub fn print(r: &Report, written: &[PathBuf]) {
     println!("versa {} — {} ({file})", r.analysis, r.scenario.name);
     println!("  verdict      {}", r.verdict);
     println!("  guarantee    {}", guarantee(&r.guarantee));
+    for a in &r.agents {
+        if let Some(text) = &a.assumption {
+            println!("  assumes      {}: {text}", a.id);
+        }
+    }
     let s = &r.summary;
     if r.analysis == "verify" {
         let refinements = r.verify_stats.as_ref().map_or(0, |v| v.refinements);

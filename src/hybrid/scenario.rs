@@ -11,7 +11,7 @@ use crate::agents::{mode_index, Agent};
 use crate::expr::{Bound, ExprError};
 use crate::geom::BoxN;
 use crate::reach::{BoundRequirement, Integrator, Requirement};
-use crate::sensors::Sensor;
+use crate::sensors::{Sensor, SensorError};
 
 /// An error in a scenario, naming the field it is about.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -303,7 +303,13 @@ impl ScenarioBuilder {
                 a.sensor
                     .observe_set(0.0, a.init.intervals())
                     .map(|_| ())
-                    .or_else(|e| if a.sensor.is_exact() { Ok(()) } else { Err(e) })
+                    .or_else(|e| match e {
+                        // A pipeline has point semantics only; analyses that
+                        // need sets say so when they run.
+                        SensorError::NoSetSemantics(_) => Ok(()),
+                        _ if a.sensor.is_exact() => Ok(()),
+                        e => Err(e),
+                    })
                     .map_err(|e| invalid(f("sensor"), e.to_string()))?;
             }
         }

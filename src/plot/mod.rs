@@ -15,6 +15,7 @@
 //! Plotting reads nothing but the report, so a `result.json` read back gives
 //! the identical figure.
 
+mod contract;
 mod data;
 mod draw;
 mod legend;
@@ -24,6 +25,8 @@ mod span;
 mod tests;
 
 use std::path::Path;
+
+pub use contract::contract_band_svg;
 
 use crate::report::Report;
 

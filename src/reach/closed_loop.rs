@@ -283,7 +283,19 @@ impl ModeReacher<'_> {
                     m = 1;
                     e_box = self.sensor.error_set(t_a, &x_box)?;
                 } else {
-                    e_box = e_box.iter().zip(&e_hull).map(|(a, b)| a.hull(b)).collect();
+                    // Grow past the new hull by a tenth of its width, so that a
+                    // slightly larger tube next time still fits: error sets that
+                    // depend on the state (a contract's radius) converge in one
+                    // or two rounds instead of creeping.
+                    e_box = e_box
+                        .iter()
+                        .zip(&e_hull)
+                        .map(|(a, b)| {
+                            let h = a.hull(b);
+                            let w = 0.05 * h.width();
+                            Interval::raw(h.lo - w, h.hi + w)
+                        })
+                        .collect();
                 }
             };
             let ((seg, diverged, end), used, seg_end) = fitted;

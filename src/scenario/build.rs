@@ -1,10 +1,12 @@
 //! From a parsed scenario file to a validated [`Scenario`] and the analyses'
 //! options; every error names its field path.
 
+use std::path::Path;
 use std::sync::Arc;
 
 use serde_json::Value;
 
+use super::perception::{perception, perception_sensor, Perception};
 use super::registry::{Params, Registry};
 use super::spec::{AgentFile, OneOrMany, RequirementFile, ScenarioFile, SensorFile, VerifyFile};
 use crate::agents::{
@@ -33,6 +35,8 @@ pub struct Loaded {
     pub falsify: FalsifyOptions,
     /// Preferred plot axes.
     pub plot: PlotHint,
+    /// The perception (observer, environment set, contract settings), if any agent has an observer.
+    pub perception: Option<Perception>,
 }
 
 fn bad(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
@@ -43,7 +47,11 @@ fn bad(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
 }
 
 /// Validate a parsed file and build everything.
-pub fn build(file: ScenarioFile, registry: &Registry) -> Result<Loaded, ScenarioError> {
+pub fn build(
+    file: ScenarioFile,
+    registry: &Registry,
+    base: Option<&Path>,
+) -> Result<Loaded, ScenarioError> {
     if file.name.trim().is_empty() {
         return Err(bad("name", "must not be empty"));
     }
@@ -65,19 +73,37 @@ pub fn build(file: ScenarioFile, registry: &Registry) -> Result<Loaded, Scenario
         Some(r) => requirement(r, &layout)?,
         None => Requirement::default(),
     };
-    let mut b = Scenario::builder(file.name.clone())
-        .horizon(file.horizon)
-        .dt(file.dt)
-        .seed(file.seed)
-        .limits(file.limits)
-        .requirement(requirement);
-    if let Some(i) = file.integrator {
-        b = b.integrator(i);
+    let states: Vec<Vec<String>> = specs
+        .iter()
+        .map(|s| s.agent.state_names().to_vec())
+        .collect();
+    let perception = perception(&file, &states, registry)?;
+    let assemble = |specs: Vec<AgentSpec>| -> Result<Scenario, ScenarioError> {
+        let mut b = Scenario::builder(file.name.clone())
+            .horizon(file.horizon)
+            .dt(file.dt)
+            .seed(file.seed)
+            .limits(file.limits)
+            .requirement(requirement.clone());
+        if let Some(i) = file.integrator {
+            b = b.integrator(i);
+        }
+        for s in specs {
+            b = b.agent(s);
+        }
+        b.build()
+    };
+    // Sensors that need the perception replace the ideal placeholders.
+    let placeholders = specs.clone();
+    for (i, a) in file.agents.iter().enumerate() {
+        if let Some(sf) = &a.sensor {
+            let scn = || assemble(placeholders.clone());
+            if let Some(s) = perception_sensor(sf, i, perception.as_ref(), &scn, base)? {
+                specs[i].sensor = s;
+            }
+        }
     }
-    for s in specs {
-        b = b.agent(s);
-    }
-    let scenario = b.build()?;
+    let scenario = assemble(specs)?;
     let verify = verify_options(&file.verify)?;
     if file.simulate.runs == 0 {
         return Err(bad("simulate.runs", "must be at least 1"));
@@ -101,6 +127,7 @@ pub fn build(file: ScenarioFile, registry: &Registry) -> Result<Loaded, Scenario
         simulate: file.simulate,
         falsify: file.falsify,
         plot: file.plot,
+        perception,
     })
 }
 
@@ -291,13 +318,18 @@ fn sensor(
         return Ok(Arc::new(Ideal));
     };
     match s.kind.as_str() {
+        // Built once the perception is known (see `perception_sensor`).
+        "contract" | "observer" => Ok(Arc::new(Ideal)),
         "ideal" => {
-            if s.width.is_some() {
-                return Err(bad(at("width"), "the ideal sensor takes no width"));
+            if s.width.is_some() || s.path.is_some() || s.env.is_some() {
+                return Err(bad(at("kind"), "the ideal sensor takes no settings"));
             }
             Ok(Arc::new(Ideal))
         }
         "noisy" => {
+            if s.path.is_some() || s.env.is_some() {
+                return Err(bad(at("kind"), "a noisy sensor takes only 'width'"));
+            }
             let w = s
                 .width
                 .as_ref()
@@ -335,7 +367,7 @@ fn sensor(
         }
         other => Err(bad(
             at("kind"),
-            format!("unknown sensor kind '{other}' (known: ideal, noisy)"),
+            format!("unknown sensor kind '{other}' (known: ideal, noisy, contract, observer)"),
         )),
     }
 }

@@ -5,18 +5,30 @@
 //! `docs/scenario-format.md`.
 
 mod build;
+mod perception;
 mod registry;
 pub mod spec;
 
 pub use build::{method, Loaded};
-pub use registry::{AgentFactory, Params, Registry};
+pub use perception::{ContractSetup, Learned, Perception};
+pub use registry::{AgentFactory, ObserverContext, ObserverFactory, Params, Registry};
 
 use std::path::Path;
 
 use crate::hybrid::ScenarioError;
 
-/// Parse and validate scenario JSON text with the agent kinds of `registry`.
+/// Parse and validate scenario JSON text with the agent kinds of `registry`
+/// (relative file paths in it resolve against the working directory).
 pub fn from_str(text: &str, registry: &Registry) -> Result<Loaded, ScenarioError> {
+    from_str_in(text, registry, None)
+}
+
+/// As [`from_str`], with relative paths resolved against `base`.
+pub fn from_str_in(
+    text: &str,
+    registry: &Registry,
+    base: Option<&Path>,
+) -> Result<Loaded, ScenarioError> {
     let de = &mut serde_json::Deserializer::from_str(text);
     let file: spec::ScenarioFile = serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
@@ -25,7 +37,7 @@ pub fn from_str(text: &str, registry: &Registry) -> Result<Loaded, ScenarioError
             message: e.into_inner().to_string(),
         }
     })?;
-    build::build(file, registry)
+    build::build(file, registry, base)
 }
 
 /// Read, parse and validate a scenario file.
@@ -34,5 +46,5 @@ pub fn load(path: &Path, registry: &Registry) -> Result<Loaded, ScenarioError> {
         field: "(file)".into(),
         message: format!("cannot read {}: {e}", path.display()),
     })?;
-    from_str(&text, registry)
+    from_str_in(&text, registry, path.parent())
 }

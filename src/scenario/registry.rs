@@ -10,6 +10,8 @@ use std::sync::Arc;
 use serde_json::{Map, Value};
 
 use crate::agents::{Agent, Aircraft, ArchQuadrotor, Course, GlidePath, Quadrotor, VanDerPol};
+use crate::contracts::{Environment, Observer, Synthetic};
+use crate::geom::Interval;
 use crate::hybrid::ScenarioError;
 
 /// The `params` object of one agent, with checked accessors.
@@ -101,10 +103,28 @@ impl<'a> Params<'a> {
 /// Builds an agent from its parameters.
 pub type AgentFactory = dyn Fn(&Params) -> Result<Arc<dyn Agent>, ScenarioError> + Send + Sync;
 
-/// Agent kinds by name.
+/// What an observer factory gets: its parameters, the observed state
+/// indices, the agent's state names and the environment set.
+pub struct ObserverContext<'a> {
+    /// The observer's `params`.
+    pub params: &'a Params<'a>,
+    /// Indices of the observed states, in `observes` order.
+    pub observed: &'a [usize],
+    /// The agent's state names.
+    pub state_names: &'a [String],
+    /// The environment set.
+    pub environment: &'a Environment,
+}
+
+/// Builds an observer from its context.
+pub type ObserverFactory =
+    dyn Fn(&ObserverContext) -> Result<Arc<dyn Observer>, ScenarioError> + Send + Sync;
+
+/// Agent and observer kinds by name.
 #[derive(Clone, Default)]
 pub struct Registry {
     kinds: Vec<(String, Arc<AgentFactory>)>,
+    observers: Vec<(String, Arc<ObserverFactory>)>,
 }
 
 impl Registry {
@@ -162,7 +182,35 @@ impl Registry {
             };
             Ok(Arc::new(q) as Arc<dyn Agent>)
         });
+        r.register_observer("synthetic", synthetic_observer);
         r
+    }
+
+    /// Register (or replace) an observer kind.
+    pub fn register_observer(
+        &mut self,
+        kind: impl Into<String>,
+        factory: impl Fn(&ObserverContext) -> Result<Arc<dyn Observer>, ScenarioError>
+            + Send
+            + Sync
+            + 'static,
+    ) {
+        let kind = kind.into();
+        self.observers.retain(|(k, _)| *k != kind);
+        self.observers.push((kind, Arc::new(factory)));
+    }
+
+    /// The registered observer kinds.
+    pub fn observer_kinds(&self) -> Vec<String> {
+        self.observers.iter().map(|(k, _)| k.clone()).collect()
+    }
+
+    /// The factory of an observer kind.
+    pub fn observer(&self, kind: &str) -> Option<&ObserverFactory> {
+        self.observers
+            .iter()
+            .find(|(k, _)| k == kind)
+            .map(|(_, f)| f.as_ref())
     }
 
     /// Register (or replace) a kind.
@@ -190,4 +238,106 @@ impl Registry {
             .find(|(k, _)| k == kind)
             .map(|(_, f)| f.as_ref())
     }
+}
+
+/// The `synthetic` observer: `scale` (σ per observed state: a number or
+/// `{state: σ}`, default 1), `bias` (1), `spread0` (1), `spread1` (3),
+/// `range` (a state name) with `range_gain` (0), `fail` (`{param: [lo, hi]}`,
+/// `false` for none; default the far corner), `fail_gain` (15), `seed` (0).
+fn synthetic_observer(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioError> {
+    let p = c.params;
+    let names: Vec<&String> = c.observed.iter().map(|&i| &c.state_names[i]).collect();
+    let scale: Vec<f64> = match p.value("scale") {
+        None => vec![1.0; names.len()],
+        Some(Value::Number(n)) => vec![n.as_f64().unwrap_or(f64::NAN); names.len()],
+        Some(Value::Object(m)) => {
+            if let Some(k) = m.keys().find(|k| !names.contains(k)) {
+                return Err(p.error("scale", format!("'{k}' is not an observed state")));
+            }
+            names
+                .iter()
+                .map(|n| {
+                    m.get(*n).map_or(Some(1.0), Value::as_f64).ok_or_else(|| {
+                        p.error("scale", format!("the scale of '{n}' must be a number"))
+                    })
+                })
+                .collect::<Result<_, _>>()?
+        }
+        Some(v) => {
+            return Err(p.error(
+                "scale",
+                format!("must be a number or {{state: number}}, got {v}"),
+            ))
+        }
+    };
+    let mut o = Synthetic::new(c.observed.to_vec(), scale, c.environment.clone())
+        .map_err(|e| p.error("scale", e.to_string()))?;
+    o.bias = p.f64_or("bias", o.bias)?;
+    o.spread0 = p.f64_or("spread0", o.spread0)?;
+    o.spread1 = p.f64_or("spread1", o.spread1)?;
+    o.fail_gain = p.f64_or("fail_gain", o.fail_gain)?;
+    for (k, v) in [
+        ("bias", o.bias),
+        ("spread0", o.spread0),
+        ("spread1", o.spread1),
+        ("fail_gain", o.fail_gain),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(p.error(k, format!("must be finite and >= 0, got {v}")));
+        }
+    }
+    let gain = p.f64_or("range_gain", 0.0)?;
+    if let Some(v) = p.value("range") {
+        let n = v
+            .as_str()
+            .ok_or_else(|| p.error("range", "must be a state name"))?;
+        let i = c
+            .state_names
+            .iter()
+            .position(|s| s == n)
+            .ok_or_else(|| p.error("range", format!("unknown state '{n}'")))?;
+        o = o.with_range(i, gain);
+    } else if gain != 0.0 {
+        return Err(p.error(
+            "range_gain",
+            "needs 'range' (the state the spread grows with)",
+        ));
+    }
+    match p.value("fail") {
+        None => {}
+        Some(Value::Bool(false)) => o = o.with_fail_region(None),
+        Some(Value::Object(m)) => {
+            let env = c.environment;
+            if let Some(k) = m.keys().find(|k| !env.names().contains(k)) {
+                return Err(p.error("fail", format!("'{k}' is not an environment parameter")));
+            }
+            let ivs = env
+                .names()
+                .iter()
+                .zip(env.bounds.intervals())
+                .map(|(n, iv)| match m.get(n) {
+                    None => Ok(*iv),
+                    Some(Value::Array(a)) if a.len() == 2 => match (a[0].as_f64(), a[1].as_f64()) {
+                        (Some(lo), Some(hi)) if lo <= hi => Ok(Interval::raw(lo, hi)),
+                        _ => Err(p.error("fail", format!("'{n}' must be [lo, hi] with lo <= hi"))),
+                    },
+                    Some(v) => Err(p.error("fail", format!("'{n}' must be [lo, hi], got {v}"))),
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            o = o.with_fail_region(Some(
+                env.bounds.with_intervals(ivs).expect("same dimension"),
+            ));
+        }
+        Some(v) => {
+            return Err(p.error(
+                "fail",
+                format!("must be {{param: [lo, hi]}} or false, got {v}"),
+            ))
+        }
+    }
+    let seed = p.f64_or("seed", 0.0)?;
+    if !(seed >= 0.0 && seed.fract() == 0.0) {
+        return Err(p.error("seed", "must be a non-negative integer"));
+    }
+    Ok(Arc::new(o.with_seed(seed as u64)))
 }

@@ -51,6 +51,78 @@ pub struct ScenarioFile {
     /// Preferred plot axes.
     #[serde(default)]
     pub plot: PlotHint,
+    /// The environment set Ẽ of the perception (needed with an observer).
+    #[serde(default)]
+    pub environment: Option<EnvironmentFile>,
+    /// How to learn a perception contract for the agent with an observer.
+    #[serde(default)]
+    pub contract: Option<ContractFile>,
+}
+
+/// The environment set: parameter ranges and the nominal point.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentFile {
+    /// `name: [lo, hi]`, in order.
+    pub params: IndexMap<String, Value>,
+    /// `name: value` for every parameter.
+    pub nominal: IndexMap<String, Value>,
+}
+
+/// A perception observer ĥ(x, e).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObserverFile {
+    /// Observer kind (`synthetic`, or a registered one).
+    pub kind: String,
+    /// The state variables it estimates.
+    pub observes: Vec<String>,
+    /// Kind-specific parameters.
+    #[serde(default)]
+    pub params: Map<String, Value>,
+}
+
+/// Settings of contract learning.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContractFile {
+    /// The state region X̃ sampled: `state: [lo, hi]` or `state: value` (uniform distribution).
+    #[serde(default)]
+    pub region: Option<Map<String, Value>>,
+    /// `uniform` over the region, or `trajectory`: states of closed-loop runs from the initial set.
+    #[serde(default)]
+    pub distribution: crate::contracts::Distribution,
+    /// Closed-loop runs for the `trajectory` distribution.
+    #[serde(default)]
+    pub runs: Option<usize>,
+    /// Training samples (default: Proposition 2's n for epsilon and delta).
+    #[serde(default)]
+    pub samples: Option<usize>,
+    /// Fresh validation samples (default 2000).
+    #[serde(default)]
+    pub validation: Option<usize>,
+    /// Seed of the sampling (default: the scenario's seed).
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// Target conformance pr.
+    #[serde(default)]
+    pub pr: Option<f64>,
+    /// ε (`null`: the fixed-data variant, ε implied by `samples`).
+    #[serde(default = "default_epsilon")]
+    pub epsilon: Option<f64>,
+    /// δ.
+    #[serde(default)]
+    pub delta: Option<f64>,
+    /// Centre model.
+    #[serde(default)]
+    pub centre: Option<crate::contracts::ModelSpec>,
+    /// Radius model.
+    #[serde(default)]
+    pub radius: Option<crate::contracts::ModelSpec>,
+}
+
+fn default_epsilon() -> Option<f64> {
+    Some(0.01)
 }
 
 fn default_dt() -> f64 {
@@ -88,6 +160,9 @@ pub struct AgentFile {
     /// Units per state, for plots.
     #[serde(default)]
     pub units: Option<IndexMap<String, String>>,
+    /// Perception observer ĥ(x, e) (for contracts, and the `observer` sensor).
+    #[serde(default)]
+    pub observer: Option<ObserverFile>,
 }
 
 /// One mode of an `expr` agent.
@@ -129,11 +204,19 @@ pub struct ControlFile {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensorFile {
-    /// `ideal` or `noisy`.
+    /// `ideal`, `noisy`, `contract` or `observer`.
     pub kind: String,
     /// `noisy`: half-width, one number for every state or `state: number`.
     #[serde(default)]
     pub width: Option<Value>,
+    /// `contract`: a contract file written by `versa contract learn`
+    /// (relative to the scenario file); without it the contract is learned
+    /// from the scenario's `contract` settings when the scenario is loaded.
+    #[serde(default)]
+    pub path: Option<String>,
+    /// `observer`: the environment `name: value` it runs in (default: the nominal).
+    #[serde(default)]
+    pub env: Option<IndexMap<String, Value>>,
 }
 
 /// The requirement: every listed item must hold.

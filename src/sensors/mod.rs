@@ -6,11 +6,15 @@
 //! every state in a box). A sensor without set semantics (a real perception
 //! pipeline) says so with [`SensorError::NoSetSemantics`], never a guess.
 
+mod contract;
 mod ideal;
 mod noisy;
+mod observer;
 
+pub use contract::ContractSensor;
 pub use ideal::Ideal;
 pub use noisy::NoisyBox;
+pub use observer::ObserverSensor;
 
 use thiserror::Error;
 
@@ -93,6 +97,13 @@ pub trait Sensor: Send + Sync {
     fn error_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
         let y = self.observe_set(t, x)?;
         Ok(y.iter().zip(x).map(|(&y, &x)| y - x).collect())
+    }
+
+    /// What a verdict obtained with this sensor assumes about the real
+    /// perception, if anything (a contract: that observations lie in M(x),
+    /// which holds with a stated probability). Reported beside the guarantee.
+    fn assumption(&self) -> Option<String> {
+        None
     }
 
     /// True when `observe` is a deterministic function of the state alone, so

@@ -1,0 +1,190 @@
+//! Regression models over features of the state: standardised inputs and a
+//! linear or quadratic polynomial basis, evaluated on points and (soundly) on boxes.
+
+use serde::{Deserialize, Serialize};
+
+use super::regress::{self, RegressError};
+use crate::expr::Scalar;
+use crate::geom::Interval;
+
+/// The polynomial basis of a model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Basis {
+    /// 1, z_1, …, z_k.
+    #[default]
+    Linear,
+    /// The linear terms and every z_i·z_j, i ≤ j.
+    Quadratic,
+}
+
+impl Basis {
+    /// Number of features over `k` inputs.
+    pub fn count(self, k: usize) -> usize {
+        match self {
+            Basis::Linear => 1 + k,
+            Basis::Quadratic => 1 + k + k * (k + 1) / 2,
+        }
+    }
+
+    /// The features of the standardised inputs `z`, appended to `out`.
+    pub fn features(self, z: &[f64], out: &mut Vec<f64>) {
+        out.push(1.0);
+        out.extend_from_slice(z);
+        if self == Basis::Quadratic {
+            for i in 0..z.len() {
+                for j in i..z.len() {
+                    out.push(z[i] * z[j]);
+                }
+            }
+        }
+    }
+
+    /// Sound enclosures of the features over the box `z` (squares use `powi`, so they stay ≥ 0).
+    pub fn features_interval(self, z: &[Interval]) -> Vec<Interval> {
+        let mut out = vec![Interval::point(1.0)];
+        out.extend_from_slice(z);
+        if self == Basis::Quadratic {
+            for i in 0..z.len() {
+                for j in i..z.len() {
+                    out.push(if i == j {
+                        z[i].powi(2)
+                    } else {
+                        Scalar::mul(z[i], z[j])
+                    });
+                }
+            }
+        }
+        out
+    }
+}
+
+/// A fitted model m(x) = Σ_k c_k φ_k((x − μ) / σ) over some state variables.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Model {
+    /// The basis.
+    pub basis: Basis,
+    /// Input state variables (names).
+    pub inputs: Vec<String>,
+    /// Their indices in the agent's state.
+    pub index: Vec<usize>,
+    /// Input means (standardisation).
+    pub mean: Vec<f64>,
+    /// Input scales (standardisation; 1 for a constant input).
+    pub scale: Vec<f64>,
+    /// Coefficients, one per feature.
+    pub coef: Vec<f64>,
+}
+
+impl Model {
+    /// The design of a model over `index` for the rows of `xs` (n × `stride`): means, scales, feature matrix.
+    fn design(
+        basis: Basis,
+        index: &[usize],
+        xs: &[f64],
+        stride: usize,
+    ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let n = xs.len() / stride.max(1);
+        let k = index.len();
+        let mut mean = vec![0.0; k];
+        let mut var = vec![0.0; k];
+        for r in 0..n {
+            for (j, &i) in index.iter().enumerate() {
+                mean[j] += xs[r * stride + i];
+            }
+        }
+        mean.iter_mut().for_each(|m| *m /= n.max(1) as f64);
+        for r in 0..n {
+            for (j, &i) in index.iter().enumerate() {
+                let d = xs[r * stride + i] - mean[j];
+                var[j] += d * d;
+            }
+        }
+        let scale: Vec<f64> = var
+            .iter()
+            .map(|v| {
+                let s = (v / n.max(1) as f64).sqrt();
+                if s > 0.0 && s.is_finite() {
+                    s
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        let p = basis.count(k);
+        let mut rows = Vec::with_capacity(n * p);
+        let mut z = vec![0.0; k];
+        for r in 0..n {
+            for (j, &i) in index.iter().enumerate() {
+                z[j] = (xs[r * stride + i] - mean[j]) / scale[j];
+            }
+            basis.features(&z, &mut rows);
+        }
+        (mean, scale, rows)
+    }
+
+    /// Fit by least squares (`tau = None`) or quantile regression at `tau`.
+    pub(crate) fn fit(
+        basis: Basis,
+        inputs: Vec<String>,
+        index: Vec<usize>,
+        xs: &[f64],
+        stride: usize,
+        target: &[f64],
+        tau: Option<f64>,
+    ) -> Result<Model, RegressError> {
+        let (mean, scale, rows) = Model::design(basis, &index, xs, stride);
+        let p = basis.count(index.len());
+        let coef = match tau {
+            None => regress::least_squares(&rows, p, target)?,
+            Some(t) => regress::quantile_regression(&rows, p, target, t)?,
+        };
+        Ok(Model {
+            basis,
+            inputs,
+            index,
+            mean,
+            scale,
+            coef,
+        })
+    }
+
+    /// The value at the state `x`.
+    pub fn eval(&self, x: &[f64]) -> f64 {
+        let z: Vec<f64> = self
+            .index
+            .iter()
+            .zip(&self.mean)
+            .zip(&self.scale)
+            .map(|((&i, m), s)| (x[i] - m) / s)
+            .collect();
+        let mut f = Vec::with_capacity(self.coef.len());
+        self.basis.features(&z, &mut f);
+        f.iter().zip(&self.coef).map(|(a, b)| a * b).sum()
+    }
+
+    /// A sound enclosure of the values over the box `x` (outward-rounded interval arithmetic).
+    pub fn eval_interval(&self, x: &[Interval]) -> Interval {
+        let z: Vec<Interval> = self
+            .index
+            .iter()
+            .zip(&self.mean)
+            .zip(&self.scale)
+            .map(|((&i, &m), &s)| {
+                Scalar::div(Scalar::sub(x[i], Interval::point(m)), Interval::point(s))
+            })
+            .collect();
+        self.basis
+            .features_interval(&z)
+            .iter()
+            .zip(&self.coef)
+            .fold(Interval::point(0.0), |acc, (f, &c)| {
+                Scalar::add(acc, Scalar::mul(*f, Interval::point(c)))
+            })
+    }
+
+    /// Add `c` to the model's constant term.
+    pub(crate) fn shift(&mut self, c: f64) {
+        self.coef[0] += c;
+    }
+}

@@ -1,0 +1,199 @@
+//! A learned perception contract M(x) = ball(M_c(x), M_r(x)) per observed
+//! dimension, its conformance on data, and (de)serialisation.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::{ContractError, Dataset, Model};
+use crate::geom::{BoxN, Interval};
+
+/// The contract of one observed state variable.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DimContract {
+    /// The observed state variable.
+    pub var: String,
+    /// Its index in the agent's state.
+    pub index: usize,
+    /// The centre model M_c.
+    pub centre: Model,
+    /// The radius model M_r (clamped at 0 where it is negative).
+    pub radius: Model,
+}
+
+impl DimContract {
+    /// M_r(x) ≥ 0.
+    pub fn radius_at(&self, x: &[f64]) -> f64 {
+        self.radius.eval(x).max(0.0)
+    }
+
+    /// Whether the estimate `y` lies in the contract's interval at `x`.
+    pub fn holds(&self, x: &[f64], y: f64) -> bool {
+        (y - self.centre.eval(x)).abs() <= self.radius_at(x)
+    }
+
+    /// Sound bound on M_r over the box `x` (never negative).
+    pub fn max_radius(&self, x: &[Interval]) -> f64 {
+        let r = self.radius.eval_interval(x);
+        if r.is_nan() {
+            f64::INFINITY
+        } else {
+            r.hi.max(0.0)
+        }
+    }
+}
+
+/// Conformance of a contract on a data set.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Conformance {
+    /// Samples.
+    pub samples: usize,
+    /// Fraction of samples with every observed dimension inside M(x) at once.
+    pub joint: f64,
+    /// Per observed dimension, the fraction inside its interval.
+    pub per_dim: Vec<f64>,
+    /// Hoeffding lower bound on the true conformance at confidence 1 − δ:
+    /// `joint − sqrt(ln(1/δ) / (2 n))`.
+    pub lower_bound: f64,
+    /// The δ of the bound.
+    pub delta: f64,
+}
+
+/// A learned perception contract for one agent.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Contract {
+    /// The agent's id.
+    pub agent: String,
+    /// The agent's state names (the models index into this state).
+    pub state_names: Vec<String>,
+    /// One contract per observed variable.
+    pub dims: Vec<DimContract>,
+    /// The environment set Ẽ the data came from.
+    pub environment: BoxN,
+    /// The state region X̃ the data came from.
+    pub region: BoxN,
+    /// Target conformance pr.
+    pub pr: f64,
+    /// ε: the calibration aims at pr + ε.
+    pub epsilon: f64,
+    /// δ: confidence 1 − δ of the Hoeffding bound.
+    pub delta: f64,
+    /// Conformance on the training data.
+    pub training: Conformance,
+    /// Conformance on fresh validation samples, when they were drawn.
+    pub validation: Option<Conformance>,
+}
+
+impl Contract {
+    /// Whether every observed estimate `y` (in the contract's dimension order) lies in M(x).
+    pub fn holds(&self, x: &[f64], y: &[f64]) -> bool {
+        self.dims.iter().zip(y).all(|(d, &v)| d.holds(x, v))
+    }
+
+    /// Conformance on `data` (its observed variables must match the contract's).
+    pub fn conformance(&self, data: &Dataset) -> Result<Conformance, ContractError> {
+        let vars: Vec<&str> = self.dims.iter().map(|d| d.var.as_str()).collect();
+        if data
+            .observed
+            .iter()
+            .map(String::as_str)
+            .ne(vars.iter().copied())
+            || data.state_names != self.state_names
+        {
+            return Err(ContractError::invalid(
+                "data",
+                format!(
+                    "the data observes {:?} over states {:?}; the contract {:?} over {:?}",
+                    data.observed, data.state_names, vars, self.state_names
+                ),
+            ));
+        }
+        Ok(conformance(&self.dims, data, self.delta))
+    }
+
+    /// The environment set as text: `name in [lo, hi], …`.
+    pub fn environment_text(&self) -> String {
+        let parts: Vec<String> = self
+            .environment
+            .names()
+            .iter()
+            .zip(self.environment.intervals())
+            .map(|(n, i)| format!("{n} in [{}, {}]", i.lo, i.hi))
+            .collect();
+        parts.join(", ")
+    }
+
+    /// Write as pretty JSON.
+    pub fn save(&self, path: &Path) -> Result<(), ContractError> {
+        let s = serde_json::to_string_pretty(self).expect("a contract serialises");
+        std::fs::write(path, s + "\n").map_err(|e| io(path, e))
+    }
+
+    /// Read a contract written by [`Contract::save`], checking its consistency.
+    pub fn load(path: &Path) -> Result<Contract, ContractError> {
+        let s = std::fs::read_to_string(path).map_err(|e| io(path, e))?;
+        let c: Contract = serde_json::from_str(&s).map_err(|e| io(path, e))?;
+        let n = c.state_names.len();
+        for d in &c.dims {
+            let ok = d.index < n
+                && [&d.centre, &d.radius].iter().all(|m| {
+                    m.index.iter().all(|&i| i < n)
+                        && m.index.len() == m.inputs.len()
+                        && m.mean.len() == m.index.len()
+                        && m.scale.len() == m.index.len()
+                        && m.coef.len() == m.basis.count(m.index.len())
+                        && m.coef
+                            .iter()
+                            .chain(&m.mean)
+                            .chain(&m.scale)
+                            .all(|v| v.is_finite())
+                });
+            if !ok {
+                return Err(ContractError::invalid(
+                    format!("{}: dims.{}", path.display(), d.var),
+                    "inconsistent model (indices, sizes or non-finite coefficients)",
+                ));
+            }
+        }
+        Ok(c)
+    }
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> ContractError {
+    ContractError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Joint and per-dimension conformance of `dims` on `data`.
+pub(crate) fn conformance(dims: &[DimContract], data: &Dataset, delta: f64) -> Conformance {
+    let n = data.len();
+    let mut per = vec![0usize; dims.len()];
+    let mut joint = 0usize;
+    for i in 0..n {
+        let (x, y) = (data.x(i), data.y(i));
+        let mut all = true;
+        for (k, d) in dims.iter().enumerate() {
+            if d.holds(x, y[k]) {
+                per[k] += 1;
+            } else {
+                all = false;
+            }
+        }
+        joint += all as usize;
+    }
+    let frac = |c: usize| if n == 0 { 0.0 } else { c as f64 / n as f64 };
+    let j = frac(joint);
+    Conformance {
+        samples: n,
+        joint: j,
+        per_dim: per.into_iter().map(frac).collect(),
+        lower_bound: if n == 0 {
+            0.0
+        } else {
+            j - super::hoeffding_epsilon(n, delta)
+        },
+        delta,
+    }
+}

@@ -1,0 +1,280 @@
+//! Data sets of ⟨x, e, ŷ⟩ samples: drawn in parallel from X̃ × Ẽ (uniformly,
+//! or from states along closed-loop runs), stored as CSV with a header, and
+//! filtered by environment so that later analyses reuse them ("contracts with
+//! fixed training data").
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{ContractError, Environment, Observer};
+use crate::geom::{rng_for, BoxN};
+
+/// The first line of a data file.
+const MAGIC: &str = "# versa dataset v1";
+
+/// Where the sampled states come from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Distribution {
+    /// Uniform over the state region X̃.
+    #[default]
+    Uniform,
+    /// Uniform over the states of closed-loop runs from the initial set (the
+    /// runs are supplied by the caller, e.g. with the ideal sensor).
+    Trajectory,
+}
+
+/// How to draw a data set.
+#[derive(Clone, Debug)]
+pub struct SampleOptions<'a> {
+    /// Number of samples.
+    pub n: usize,
+    /// Seed: sample i uses the stream (seed, i), so results do not depend on threads.
+    pub seed: u64,
+    /// Uniform over this box (the region X̃) when `pool` is `None`.
+    pub region: &'a BoxN,
+    /// States to draw from instead (the [`Distribution::Trajectory`] pool).
+    pub pool: Option<&'a [Vec<f64>]>,
+}
+
+/// A data set: rows of state, environment and estimates.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dataset {
+    /// The agent's state names (columns of `x`).
+    pub state_names: Vec<String>,
+    /// Environment parameter names (columns of `e`).
+    pub env_names: Vec<String>,
+    /// Observed variables (columns of `y`).
+    pub observed: Vec<String>,
+    xs: Vec<f64>,
+    es: Vec<f64>,
+    ys: Vec<f64>,
+}
+
+impl Dataset {
+    /// An empty data set with these columns.
+    pub fn empty(
+        state_names: Vec<String>,
+        env_names: Vec<String>,
+        observed: Vec<String>,
+    ) -> Dataset {
+        Dataset {
+            state_names,
+            env_names,
+            observed,
+            xs: Vec::new(),
+            es: Vec::new(),
+            ys: Vec::new(),
+        }
+    }
+
+    /// Append a sample.
+    pub fn push(&mut self, x: &[f64], e: &[f64], y: &[f64]) {
+        debug_assert_eq!(x.len(), self.state_names.len());
+        self.xs.extend_from_slice(x);
+        self.es.extend_from_slice(e);
+        self.ys.extend_from_slice(y);
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.xs.len() / self.state_names.len().max(1)
+    }
+
+    /// Whether there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// State of sample `i`.
+    pub fn x(&self, i: usize) -> &[f64] {
+        let k = self.state_names.len();
+        &self.xs[i * k..(i + 1) * k]
+    }
+
+    /// Environment of sample `i`.
+    pub fn e(&self, i: usize) -> &[f64] {
+        let k = self.env_names.len();
+        &self.es[i * k..(i + 1) * k]
+    }
+
+    /// Estimates of sample `i`.
+    pub fn y(&self, i: usize) -> &[f64] {
+        let k = self.observed.len();
+        &self.ys[i * k..(i + 1) * k]
+    }
+
+    /// All states, row-major.
+    pub fn states(&self) -> &[f64] {
+        &self.xs
+    }
+
+    /// The samples whose environment satisfies `keep`.
+    pub fn filter_env(&self, keep: impl Fn(&[f64]) -> bool) -> Dataset {
+        let mut out = Dataset::empty(
+            self.state_names.clone(),
+            self.env_names.clone(),
+            self.observed.clone(),
+        );
+        for i in 0..self.len() {
+            if keep(self.e(i)) {
+                out.push(self.x(i), self.e(i), self.y(i));
+            }
+        }
+        out
+    }
+
+    /// The samples whose environment lies in the box `env`.
+    pub fn within(&self, env: &BoxN) -> Dataset {
+        self.filter_env(|e| env.contains_point(e))
+    }
+
+    /// Write as CSV: a magic line, a header `x.NAME,…,e.NAME,…,y.NAME,…`, one row per sample.
+    pub fn write_csv(&self, path: &Path) -> Result<(), ContractError> {
+        let mut s = String::with_capacity(self.len() * 16 * (self.state_names.len() + 4));
+        s.push_str(MAGIC);
+        s.push('\n');
+        let head: Vec<String> = self
+            .state_names
+            .iter()
+            .map(|n| format!("x.{n}"))
+            .chain(self.env_names.iter().map(|n| format!("e.{n}")))
+            .chain(self.observed.iter().map(|n| format!("y.{n}")))
+            .collect();
+        s.push_str(&head.join(","));
+        s.push('\n');
+        for i in 0..self.len() {
+            let mut first = true;
+            for v in self.x(i).iter().chain(self.e(i)).chain(self.y(i)) {
+                if !first {
+                    s.push(',');
+                }
+                first = false;
+                let _ = write!(s, "{v}");
+            }
+            s.push('\n');
+        }
+        std::fs::write(path, s).map_err(|e| io(path, e))
+    }
+
+    /// Read a file written by [`Dataset::write_csv`].
+    pub fn read_csv(path: &Path) -> Result<Dataset, ContractError> {
+        let text = std::fs::read_to_string(path).map_err(|e| io(path, e))?;
+        let mut lines = text.lines();
+        if lines.next().map(str::trim) != Some(MAGIC) {
+            return Err(io(
+                path,
+                format!("not a versa data file (the first line must be `{MAGIC}`)"),
+            ));
+        }
+        let head = lines
+            .next()
+            .ok_or_else(|| io(path, "missing the header line"))?;
+        let (mut sn, mut en, mut on) = (Vec::new(), Vec::new(), Vec::new());
+        for (c, col) in head.split(',').enumerate() {
+            let col = col.trim();
+            match col.split_once('.') {
+                Some(("x", n)) if en.is_empty() && on.is_empty() => sn.push(n.to_string()),
+                Some(("e", n)) if on.is_empty() => en.push(n.to_string()),
+                Some(("y", n)) => on.push(n.to_string()),
+                _ => return Err(io(path, format!("header column {} `{col}`: expected x.NAME…, e.NAME…, y.NAME… in that order", c + 1))),
+            }
+        }
+        let w = sn.len() + en.len() + on.len();
+        let mut d = Dataset::empty(sn, en, on);
+        let mut row = Vec::with_capacity(w);
+        for (l, line) in lines.enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            row.clear();
+            for f in line.split(',') {
+                row.push(
+                    f.trim()
+                        .parse::<f64>()
+                        .map_err(|_| io(path, format!("line {}: `{f}` is not a number", l + 3)))?,
+                );
+            }
+            if row.len() != w {
+                return Err(io(
+                    path,
+                    format!("line {}: {} fields, the header has {w}", l + 3, row.len()),
+                ));
+            }
+            let (a, b) = (d.state_names.len(), d.state_names.len() + d.env_names.len());
+            d.push(&row[..a], &row[a..b], &row[b..]);
+        }
+        Ok(d)
+    }
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> ContractError {
+    ContractError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// One sample: state, environment, estimates.
+type Row = (Vec<f64>, Vec<f64>, Vec<f64>);
+
+/// Draw `opts.n` samples ⟨x, e, ĥ(x, e)⟩ in parallel; `progress` is called with
+/// the number of samples finished since its last call.
+pub fn sample(
+    observer: &dyn Observer,
+    state_names: &[String],
+    env: &Environment,
+    opts: &SampleOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Dataset, ContractError> {
+    let observed: Vec<String> = observer
+        .observed()
+        .iter()
+        .map(|&i| state_names[i].clone())
+        .collect();
+    if opts.region.dim() != state_names.len() {
+        return Err(ContractError::invalid(
+            "contract.region",
+            "the region must cover every state variable",
+        ));
+    }
+    if let Some(p) = opts.pool {
+        if p.is_empty() {
+            return Err(ContractError::invalid(
+                "contract.distribution",
+                "no states to sample from",
+            ));
+        }
+    }
+    let no = observed.len();
+    const CHUNK: usize = 512;
+    let chunks: Vec<Result<Vec<Row>, ContractError>> = (0..opts.n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let mut out = Vec::with_capacity(CHUNK);
+            for i in c * CHUNK..((c + 1) * CHUNK).min(opts.n) {
+                let mut rng = rng_for(opts.seed, i as u64);
+                let x = match opts.pool {
+                    Some(p) => p[rand::Rng::random_range(&mut rng, 0..p.len())].clone(),
+                    None => opts.region.sample_uniform(&mut rng),
+                };
+                let e = env.sample(&mut rng);
+                let mut y = vec![0.0; no];
+                observer.estimate(&x, &e, &mut y)?;
+                out.push((x, e, y));
+            }
+            progress(out.len() as u64);
+            Ok(out)
+        })
+        .collect();
+    let mut d = Dataset::empty(state_names.to_vec(), env.names().to_vec(), observed);
+    for c in chunks {
+        for (x, e, y) in c? {
+            d.push(&x, &e, &y);
+        }
+    }
+    Ok(d)
+}

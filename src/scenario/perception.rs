@@ -1,0 +1,553 @@
+//! The perception part of a scenario: the agent with an observer, the
+//! environment set, the contract-learning settings, and the sensors that
+//! need them (`contract`, `observer`).
+
+use std::path::Path;
+use std::sync::Arc;
+
+use indexmap::IndexMap;
+use serde_json::Value;
+
+use super::registry::{ObserverContext, Params, Registry};
+use super::spec::{AgentFile, ContractFile, EnvironmentFile, ScenarioFile, SensorFile};
+use super::ScenarioError;
+use crate::analysis::{simulate, SimulateOptions};
+use crate::contracts::{
+    learn, sample, Contract, ContractError, Dataset, Distribution, Environment, LearnOptions,
+    ModelSpec, Observer, SampleOptions,
+};
+use crate::geom::{BoxN, Interval};
+use crate::hybrid::Scenario;
+use crate::sensors::{ContractSensor, Ideal, ObserverSensor, Sensor};
+
+fn bad(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid {
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+/// The perception of one agent: its observer under an environment set.
+#[derive(Clone)]
+pub struct Perception {
+    /// Index of the agent with the observer.
+    pub agent: usize,
+    /// Its id.
+    pub agent_id: String,
+    /// Its state names.
+    pub state_names: Vec<String>,
+    /// The observer ĥ(x, e).
+    pub observer: Arc<dyn Observer>,
+    /// The environment set E0 with its nominal point.
+    pub environment: Environment,
+    /// Contract-learning settings, when the scenario has a `contract` section.
+    pub setup: Option<ContractSetup>,
+}
+
+/// How to draw data and learn a contract.
+#[derive(Clone, Debug)]
+pub struct ContractSetup {
+    /// LearnContract's settings.
+    pub learn: LearnOptions,
+    /// The state region X̃ (uniform distribution).
+    pub region: Option<BoxN>,
+    /// Where sampled states come from.
+    pub distribution: Distribution,
+    /// Closed-loop runs for the trajectory distribution.
+    pub runs: usize,
+    /// Training samples.
+    pub samples: usize,
+    /// Validation samples.
+    pub validation: usize,
+    /// Sampling seed.
+    pub seed: u64,
+}
+
+/// A learned contract with the data behind it.
+pub struct Learned {
+    /// The contract.
+    pub contract: Contract,
+    /// Training data.
+    pub training: Dataset,
+    /// Fresh validation data.
+    pub validation: Dataset,
+}
+
+impl Perception {
+    /// Draw `n` samples under the environment set `env` with `seed` (states per the setup's distribution).
+    pub fn draw(
+        &self,
+        scenario: &Scenario,
+        env: &Environment,
+        n: usize,
+        seed: u64,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Dataset, ContractError> {
+        let setup = self.setup.as_ref().ok_or_else(|| {
+            ContractError::invalid("contract", "the scenario has no contract settings")
+        })?;
+        let pool = match setup.distribution {
+            Distribution::Uniform => None,
+            Distribution::Trajectory => Some(self.trajectory_pool(scenario, setup)),
+        };
+        let region = match (&setup.region, &pool) {
+            (Some(r), _) => r.clone(),
+            (None, Some(p)) => hull(&self.state_names, p),
+            (None, None) => {
+                return Err(ContractError::invalid(
+                    "contract.region",
+                    "the uniform distribution needs a region",
+                ))
+            }
+        };
+        let opts = SampleOptions {
+            n,
+            seed,
+            region: &region,
+            pool: pool.as_deref(),
+        };
+        sample(
+            self.observer.as_ref(),
+            &self.state_names,
+            env,
+            &opts,
+            progress,
+        )
+    }
+
+    /// The states of closed-loop runs with the ideal sensor from the initial set.
+    fn trajectory_pool(&self, scenario: &Scenario, setup: &ContractSetup) -> Vec<Vec<f64>> {
+        let mut s = scenario.clone();
+        s.agents[self.agent].sensor = Arc::new(Ideal);
+        let res = simulate(
+            &s,
+            &SimulateOptions {
+                runs: setup.runs,
+                seed: Some(setup.seed),
+            },
+        );
+        res.runs
+            .iter()
+            .flat_map(|r| r.traces[self.agent].points.iter().map(|p| p[1..].to_vec()))
+            .filter(|x| x.iter().all(|v| v.is_finite()))
+            .collect()
+    }
+
+    /// The state region the contract covers: the setup's, or the hull of the data.
+    fn region_of(&self, data: &Dataset) -> BoxN {
+        match self.setup.as_ref().and_then(|s| s.region.clone()) {
+            Some(r) => r,
+            None => {
+                let rows: Vec<Vec<f64>> = (0..data.len()).map(|i| data.x(i).to_vec()).collect();
+                hull(&self.state_names, &rows)
+            }
+        }
+    }
+
+    /// LearnContract on `training` (over environment set `env`), validated on `validation`.
+    pub fn learn_on(
+        &self,
+        training: &Dataset,
+        validation: &Dataset,
+        env: &Environment,
+    ) -> Result<Contract, ContractError> {
+        let setup = self.setup.as_ref().ok_or_else(|| {
+            ContractError::invalid("contract", "the scenario has no contract settings")
+        })?;
+        learn(
+            &self.agent_id,
+            training,
+            self.region_of(training),
+            env.bounds.clone(),
+            &setup.learn,
+            Some(validation),
+        )
+    }
+
+    /// Draw training and validation data over E0 and learn a contract.
+    pub fn learn(
+        &self,
+        scenario: &Scenario,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Learned, ContractError> {
+        let setup = self.setup.as_ref().ok_or_else(|| {
+            ContractError::invalid("contract", "the scenario has no contract settings")
+        })?;
+        let training = self.draw(
+            scenario,
+            &self.environment,
+            setup.samples,
+            setup.seed,
+            progress,
+        )?;
+        let validation = self.draw(
+            scenario,
+            &self.environment,
+            setup.validation,
+            crate::geom::mix(setup.seed, 0x7a11d),
+            progress,
+        )?;
+        let contract = self.learn_on(&training, &validation, &self.environment)?;
+        Ok(Learned {
+            contract,
+            training,
+            validation,
+        })
+    }
+}
+
+fn hull(names: &[String], rows: &[Vec<f64>]) -> BoxN {
+    let k = names.len();
+    let mut lo = vec![f64::INFINITY; k];
+    let mut hi = vec![f64::NEG_INFINITY; k];
+    for r in rows {
+        for j in 0..k {
+            lo[j] = lo[j].min(r[j]);
+            hi[j] = hi[j].max(r[j]);
+        }
+    }
+    let ivs = lo
+        .into_iter()
+        .zip(hi)
+        .map(|(l, h)| {
+            if l <= h {
+                Interval::raw(l, h)
+            } else {
+                Interval::point(0.0)
+            }
+        })
+        .collect();
+    BoxN::new(names.to_vec(), ivs).expect("names and intervals match")
+}
+
+fn number(v: &Value, field: &str) -> Result<f64, ScenarioError> {
+    v.as_f64()
+        .filter(|x| x.is_finite())
+        .ok_or_else(|| bad(field, format!("must be a finite number, got {v}")))
+}
+
+fn environment(e: &EnvironmentFile) -> Result<Environment, ScenarioError> {
+    if e.params.is_empty() {
+        return Err(bad(
+            "environment.params",
+            "at least one parameter is needed",
+        ));
+    }
+    let mut ivs = Vec::new();
+    for (k, v) in &e.params {
+        let f = format!("environment.params.{k}");
+        let a = v
+            .as_array()
+            .filter(|a| a.len() == 2)
+            .ok_or_else(|| bad(&f, format!("must be [lo, hi], got {v}")))?;
+        let (lo, hi) = (number(&a[0], &f)?, number(&a[1], &f)?);
+        if lo > hi {
+            return Err(bad(&f, format!("lo {lo} > hi {hi}")));
+        }
+        ivs.push(Interval::raw(lo, hi));
+    }
+    if let Some(k) = e.nominal.keys().find(|k| !e.params.contains_key(*k)) {
+        return Err(bad(
+            format!("environment.nominal.{k}"),
+            "not a parameter of environment.params",
+        ));
+    }
+    let mut nominal = Vec::new();
+    for k in e.params.keys() {
+        let f = format!("environment.nominal.{k}");
+        let v = e
+            .nominal
+            .get(k)
+            .ok_or_else(|| bad(&f, "missing (every parameter needs a nominal value)"))?;
+        nominal.push(number(v, &f)?);
+    }
+    let names: Vec<String> = e.params.keys().cloned().collect();
+    let b = BoxN::new(names, ivs).map_err(|x| bad("environment.params", x.to_string()))?;
+    Environment::from_box(b, nominal).map_err(contract_err)
+}
+
+/// A contract error as a scenario error (keeps the field).
+pub(crate) fn contract_err(e: ContractError) -> ScenarioError {
+    match e {
+        ContractError::Invalid { field, message } => ScenarioError::Invalid { field, message },
+        other => ScenarioError::Invalid {
+            field: "contract".into(),
+            message: other.to_string(),
+        },
+    }
+}
+
+fn region(m: &serde_json::Map<String, Value>, names: &[String]) -> Result<BoxN, ScenarioError> {
+    if let Some(k) = m.keys().find(|k| !names.contains(k)) {
+        return Err(bad(
+            format!("contract.region.{k}"),
+            format!("unknown state (states: {})", names.join(", ")),
+        ));
+    }
+    let mut ivs = Vec::new();
+    for n in names {
+        let f = format!("contract.region.{n}");
+        let v = m
+            .get(n)
+            .ok_or_else(|| bad(&f, "missing (the region covers every state)"))?;
+        let iv = match v {
+            Value::Array(a) if a.len() == 2 => {
+                let (lo, hi) = (number(&a[0], &f)?, number(&a[1], &f)?);
+                if lo > hi {
+                    return Err(bad(&f, format!("lo {lo} > hi {hi}")));
+                }
+                Interval::raw(lo, hi)
+            }
+            v => Interval::point(number(v, &f)?),
+        };
+        ivs.push(iv);
+    }
+    BoxN::new(names.to_vec(), ivs).map_err(|e| bad("contract.region", e.to_string()))
+}
+
+fn setup(c: &ContractFile, names: &[String], seed: u64) -> Result<ContractSetup, ScenarioError> {
+    let d = LearnOptions::default();
+    let learn = LearnOptions {
+        pr: c.pr.unwrap_or(d.pr),
+        epsilon: c.epsilon,
+        delta: c.delta.unwrap_or(d.delta),
+        centre: c.centre.clone().unwrap_or(ModelSpec {
+            basis: d.centre.basis,
+            inputs: None,
+        }),
+        radius: c.radius.clone().unwrap_or(ModelSpec {
+            basis: d.radius.basis,
+            inputs: None,
+        }),
+    };
+    learn.validate().map_err(contract_err)?;
+    for (f, spec) in [
+        ("contract.centre.inputs", &learn.centre),
+        ("contract.radius.inputs", &learn.radius),
+    ] {
+        if let Some(k) = spec
+            .inputs
+            .iter()
+            .flatten()
+            .find(|k| *k != crate::contracts::SELF && !names.contains(k))
+        {
+            return Err(bad(
+                f,
+                format!(
+                    "unknown state '{k}' (states: {}, or \"self\")",
+                    names.join(", ")
+                ),
+            ));
+        }
+    }
+    let samples = match (c.samples, learn.samples_needed()) {
+        (Some(0), _) => return Err(bad("contract.samples", "must be at least 1")),
+        (Some(n), Some(need)) if n < need => {
+            return Err(bad(
+                "contract.samples",
+                format!("{n} < {need}, the samples Proposition 2 needs for epsilon = {} and delta = {} (set epsilon to null for the fixed-data variant)", learn.epsilon.unwrap_or(0.0), learn.delta),
+            ))
+        }
+        (Some(n), _) => n,
+        (None, Some(need)) => need,
+        (None, None) => return Err(bad("contract.samples", "with epsilon = null (fixed data) the number of samples must be given")),
+    };
+    let region = c.region.as_ref().map(|m| region(m, names)).transpose()?;
+    if region.is_none() && c.distribution == Distribution::Uniform {
+        return Err(bad(
+            "contract.region",
+            "the uniform distribution needs a region (or use \"distribution\": \"trajectory\")",
+        ));
+    }
+    if c.runs.is_some() && c.distribution != Distribution::Trajectory {
+        return Err(bad(
+            "contract.runs",
+            "only the trajectory distribution takes runs",
+        ));
+    }
+    let runs = c.runs.unwrap_or(50);
+    if runs == 0 {
+        return Err(bad("contract.runs", "must be at least 1"));
+    }
+    Ok(ContractSetup {
+        learn,
+        region,
+        distribution: c.distribution.clone(),
+        runs,
+        samples,
+        validation: c.validation.unwrap_or(2000).max(1),
+        seed: c.seed.unwrap_or(seed),
+    })
+}
+
+/// Build the scenario's perception: the (single) agent with an observer.
+pub(crate) fn perception(
+    file: &ScenarioFile,
+    states: &[Vec<String>],
+    registry: &Registry,
+) -> Result<Option<Perception>, ScenarioError> {
+    let with: Vec<(usize, &AgentFile)> = file
+        .agents
+        .iter()
+        .enumerate()
+        .filter(|(_, a)| a.observer.is_some())
+        .collect();
+    let (i, a) = match with.as_slice() {
+        [] => {
+            if file.environment.is_some() {
+                return Err(bad("environment", "no agent has an observer"));
+            }
+            if file.contract.is_some() {
+                return Err(bad(
+                    "contract",
+                    "no agent has an observer to learn a contract for",
+                ));
+            }
+            return Ok(None);
+        }
+        [one] => *one,
+        [_, (j, _), ..] => {
+            return Err(bad(
+                format!("agents[{j}].observer"),
+                "only one agent may have an observer",
+            ))
+        }
+    };
+    let o = a.observer.as_ref().expect("filtered");
+    let env = environment(
+        file.environment
+            .as_ref()
+            .ok_or_else(|| bad("environment", "an observer needs an environment set"))?,
+    )?;
+    let names = &states[i];
+    let at = |f: &str| format!("agents[{i}].observer.{f}");
+    if o.observes.is_empty() {
+        return Err(bad(at("observes"), "must list at least one state"));
+    }
+    let mut observed = Vec::new();
+    for s in &o.observes {
+        let k = names.iter().position(|n| n == s).ok_or_else(|| {
+            bad(
+                at("observes"),
+                format!("unknown state '{s}' (states: {})", names.join(", ")),
+            )
+        })?;
+        if observed.contains(&k) {
+            return Err(bad(at("observes"), format!("'{s}' is listed twice")));
+        }
+        observed.push(k);
+    }
+    let factory = registry.observer(&o.kind).ok_or_else(|| {
+        bad(
+            at("kind"),
+            format!(
+                "unknown observer kind '{}' (known: {})",
+                o.kind,
+                registry.observer_kinds().join(", ")
+            ),
+        )
+    })?;
+    let params = Params::new(&o.kind, &o.params, at("params"));
+    let ctx = ObserverContext {
+        params: &params,
+        observed: &observed,
+        state_names: names,
+        environment: &env,
+    };
+    let observer = factory(&ctx)?;
+    params.finish()?;
+    let setup = file
+        .contract
+        .as_ref()
+        .map(|c| setup(c, names, file.seed))
+        .transpose()?;
+    Ok(Some(Perception {
+        agent: i,
+        agent_id: a.id.clone(),
+        state_names: names.clone(),
+        observer,
+        environment: env,
+        setup,
+    }))
+}
+
+/// The sensor of agent `i` when its kind needs the perception (`contract`, `observer`), else `None`.
+pub(crate) fn perception_sensor(
+    s: &SensorFile,
+    i: usize,
+    perception: Option<&Perception>,
+    scenario: &dyn Fn() -> Result<Scenario, ScenarioError>,
+    base: Option<&Path>,
+) -> Result<Option<Arc<dyn Sensor>>, ScenarioError> {
+    let at = |f: &str| format!("agents[{i}].sensor.{f}");
+    match s.kind.as_str() {
+        "contract" => {
+            if s.width.is_some() || s.env.is_some() {
+                return Err(bad(at("kind"), "a contract sensor takes only 'path'"));
+            }
+            let contract = match &s.path {
+                Some(p) => {
+                    let path = base.map_or_else(|| Path::new(p).to_path_buf(), |b| b.join(p));
+                    Contract::load(&path).map_err(|e| bad(at("path"), e.to_string()))?
+                }
+                None => {
+                    let p = perception.filter(|p| p.agent == i).ok_or_else(|| {
+                        bad(at("path"), "a contract sensor needs a 'path', or an observer and 'contract' settings to learn one")
+                    })?;
+                    if p.setup.is_none() {
+                        return Err(bad("contract", "a contract sensor without 'path' learns from the 'contract' settings: add them"));
+                    }
+                    p.learn(&scenario()?, &|_| {})
+                        .map_err(contract_err)?
+                        .contract
+                }
+            };
+            Ok(Some(Arc::new(ContractSensor::new(Arc::new(contract)))))
+        }
+        "observer" => {
+            if s.width.is_some() || s.path.is_some() {
+                return Err(bad(at("kind"), "an observer sensor takes only 'env'"));
+            }
+            let p = perception.filter(|p| p.agent == i).ok_or_else(|| {
+                bad(
+                    at("kind"),
+                    "an observer sensor needs the agent's 'observer' and an 'environment'",
+                )
+            })?;
+            let env = match &s.env {
+                None => p.environment.nominal.clone(),
+                Some(m) => env_point(m, &p.environment, &at("env"))?,
+            };
+            Ok(Some(Arc::new(ObserverSensor::new(p.observer.clone(), env))))
+        }
+        _ => Ok(None),
+    }
+}
+
+fn env_point(
+    m: &IndexMap<String, Value>,
+    env: &Environment,
+    field: &str,
+) -> Result<Vec<f64>, ScenarioError> {
+    if let Some(k) = m.keys().find(|k| !env.names().contains(k)) {
+        return Err(bad(format!("{field}.{k}"), "not an environment parameter"));
+    }
+    env.names()
+        .iter()
+        .zip(&env.nominal)
+        .map(|(n, &d)| match m.get(n) {
+            None => Ok(d),
+            Some(v) => {
+                let x = number(v, &format!("{field}.{n}"))?;
+                let iv = env.bounds.by_name(n).expect("a parameter");
+                if !iv.contains(x) {
+                    return Err(bad(
+                        format!("{field}.{n}"),
+                        format!("{x} is outside [{}, {}]", iv.lo, iv.hi),
+                    ));
+                }
+                Ok(x)
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,109 @@
+//! A perception contract as a set-valued sensor: every observation of x lies
+//! in M(x) = ball(M_c(x), M_r(x)) in each observed dimension.
+
+use std::sync::Arc;
+
+use rand::Rng as _;
+
+use super::{Sensor, SensorError};
+use crate::contracts::Contract;
+use crate::geom::{Interval, Rng};
+
+/// The contract sensor: nominal observation M_c(x), error within ±M_r(x).
+#[derive(Clone, Debug)]
+pub struct ContractSensor {
+    contract: Arc<Contract>,
+}
+
+impl ContractSensor {
+    /// A sensor from a learned contract.
+    pub fn new(contract: Arc<Contract>) -> ContractSensor {
+        ContractSensor { contract }
+    }
+
+    /// The contract.
+    pub fn contract(&self) -> &Contract {
+        &self.contract
+    }
+
+    fn check(&self, n: usize) -> Result<(), SensorError> {
+        let want = self.contract.state_names.len();
+        if n != want {
+            return Err(SensorError::Dimension {
+                sensor: "contract".into(),
+                expected: want,
+                got: n,
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Sensor for ContractSensor {
+    fn kind(&self) -> &str {
+        "contract"
+    }
+
+    /// A uniformly random point of M(x) in each observed dimension (unobserved ones are exact).
+    fn observe(&self, _t: f64, x: &[f64], rng: &mut Rng, y: &mut [f64]) -> Result<(), SensorError> {
+        self.check(x.len())?;
+        y.copy_from_slice(x);
+        for d in &self.contract.dims {
+            let r = d.radius_at(x);
+            let u = if r > 0.0 {
+                rng.random_range(-1.0..=1.0)
+            } else {
+                0.0
+            };
+            y[d.index] = d.centre.eval(x) + r * u;
+        }
+        Ok(())
+    }
+
+    fn observe_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        self.check(x.len())?;
+        let mut y = x.to_vec();
+        for d in &self.contract.dims {
+            let r = d.max_radius(x);
+            y[d.index] = d.centre.eval_interval(x) + Interval::raw(-r, r);
+        }
+        Ok(y)
+    }
+
+    fn assumption(&self) -> Option<String> {
+        let c = &self.contract;
+        let vars: Vec<&str> = c.dims.iter().map(|d| d.var.as_str()).collect();
+        Some(format!(
+            "observations of {} lie in the perception contract M(x); it holds with probability >= {} at confidence {:.0} % (Hoeffding, {} samples, joint training conformance {:.2} %) for states from the contract's region and environments {}",
+            vars.join(", "),
+            c.pr,
+            100.0 * (1.0 - c.delta),
+            c.training.samples,
+            100.0 * c.training.joint,
+            c.environment_text()
+        ))
+    }
+
+    fn nominal(&self, _t: f64, x: &[f64], y: &mut [f64]) {
+        y.copy_from_slice(x);
+        for d in &self.contract.dims {
+            y[d.index] = d.centre.eval(x);
+        }
+    }
+
+    fn error_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        self.check(x.len())?;
+        let mut e = vec![Interval::point(0.0); x.len()];
+        for d in &self.contract.dims {
+            let r = d.max_radius(x);
+            if !r.is_finite() {
+                return Err(SensorError::Failed {
+                    sensor: "contract".into(),
+                    message: format!("the radius of '{}' is unbounded on a reachable box", d.var),
+                });
+            }
+            e[d.index] = Interval::raw(-r, r);
+        }
+        Ok(e)
+    }
+}

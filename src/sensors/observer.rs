@@ -1,0 +1,62 @@
+//! A perception observer in the loop at a fixed environment: point semantics only.
+
+use std::sync::Arc;
+
+use super::{Sensor, SensorError};
+use crate::contracts::Observer;
+use crate::geom::{Interval, Rng};
+
+/// The observer ĥ(·, e) at the environment `e`, as a sensor for simulation.
+/// It has no set semantics: verify with a perception contract instead.
+#[derive(Clone)]
+pub struct ObserverSensor {
+    observer: Arc<dyn Observer>,
+    env: Vec<f64>,
+}
+
+impl ObserverSensor {
+    /// The observer at the environment `env`.
+    pub fn new(observer: Arc<dyn Observer>, env: Vec<f64>) -> ObserverSensor {
+        ObserverSensor { observer, env }
+    }
+
+    /// The environment.
+    pub fn environment(&self) -> &[f64] {
+        &self.env
+    }
+}
+
+impl Sensor for ObserverSensor {
+    fn kind(&self) -> &str {
+        self.observer.kind()
+    }
+
+    fn observe(
+        &self,
+        _t: f64,
+        x: &[f64],
+        _rng: &mut Rng,
+        y: &mut [f64],
+    ) -> Result<(), SensorError> {
+        y.copy_from_slice(x);
+        let idx = self.observer.observed();
+        let mut est = vec![0.0; idx.len()];
+        self.observer.estimate(x, &self.env, &mut est)?;
+        for (&i, v) in idx.iter().zip(est) {
+            y[i] = v;
+        }
+        Ok(())
+    }
+
+    fn observe_set(&self, _t: f64, _x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        Err(SensorError::NoSetSemantics(
+            self.observer.kind().to_string(),
+        ))
+    }
+
+    fn error_set(&self, _t: f64, _x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        Err(SensorError::NoSetSemantics(
+            self.observer.kind().to_string(),
+        ))
+    }
+}
