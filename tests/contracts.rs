@@ -118,12 +118,14 @@ fn fresh_samples_conform_at_the_promised_rate() {
     assert!(k.joint >= c.pr - margin, "fresh joint {}", k.joint);
     // Joint, not per dimension: each dimension alone conforms more often.
     assert!(k.per_dim.iter().all(|&p| p > k.joint));
-    // Radii are never negative, anywhere in the region.
-    let mut rng = rng_for(5, 0);
-    for _ in 0..1000 {
-        let x = region().sample_uniform(&mut rng);
-        assert!(c.dims.iter().all(|d| d.radius_at(&x) >= 0.0));
-    }
+    // The sensor refuses boxes outside the region the contract was learned on.
+    let s = ContractSensor::new(Arc::new(c.clone()));
+    let mut outside: Vec<Interval> = region().intervals().to_vec();
+    outside[0] = Interval::raw(5000.0, 5001.0);
+    let err = s.error_set(0.0, &outside).unwrap_err().to_string();
+    assert!(err.contains("leaves the contract's region in 'x'"), "{err}");
+    assert!(s.observe_set(0.0, &outside).is_err());
+    assert!(s.error_set(0.0, region().intervals()).is_ok());
 }
 
 #[test]
@@ -271,7 +273,7 @@ fn files_round_trip() {
     )
     .unwrap();
     let err = Dataset::read_csv(&p).unwrap_err().to_string();
-    assert!(err.contains("line 3") && err.contains("7"), "{err}");
+    assert!(err.contains("line 3: 3 fields, the header has 7"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -320,11 +322,16 @@ fn autoland_verified_with_a_learned_contract() {
     let p = l.perception.as_ref().unwrap();
     let sensor = l.scenario.agents[0].sensor.clone();
     assert_eq!(sensor.kind(), "contract");
-    // Runs with the real (synthetic) observer under environments drawn from Ẽ.
+    // Runs with the real (synthetic) observer under environments drawn from Ẽ,
+    // checked against the very contract the sensor verified with.
     let contract = {
         let learned = p.learn(&l.scenario, &|_| {}).unwrap();
         learned.contract
     };
+    assert!(sensor
+        .assumption()
+        .unwrap()
+        .contains(&format!("{:.2} %", 100.0 * contract.training.joint)));
     let runs = 200;
     let mut all = Vec::new();
     let (mut conform, mut observations) = (0usize, 0usize);
@@ -358,4 +365,66 @@ fn autoland_verified_with_a_learned_contract() {
     // And the runs stay inside the tubes.
     assert_eq!(whole as u64, runs);
     assert!(all.iter().all(|r| r.satisfied));
+}
+
+#[test]
+fn a_contract_file_must_match_its_agent() {
+    let e = env();
+    let o = observer(&e);
+    let data = draw(&o, &e, 400, 8);
+    let c = learn(
+        "other",
+        &data,
+        region(),
+        e.bounds.clone(),
+        &opts(0.8, None),
+        None,
+    )
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("versa-contract-match-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cp = dir.join("c.json");
+    c.save(&cp).unwrap();
+    // AutoLand's aircraft has 6 states; this contract is over (x, y, v).
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/autoland-contract.json");
+    let mut s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    s["agents"][0]["sensor"] = serde_json::json!({"kind": "contract", "path": cp});
+    let err = match scenario::from_str(&s.to_string(), &Registry::with_builtins()) {
+        Ok(_) => panic!("a contract over other states was accepted"),
+        Err(e) => e.to_string(),
+    };
+    assert!(
+        err.starts_with("agents[0].sensor.path") && err.contains("this agent's states"),
+        "{err}"
+    );
+    // A tampered file (a variable renamed) does not load.
+    let text =
+        std::fs::read_to_string(&cp)
+            .unwrap()
+            .replacen("\"var\": \"y\"", "\"var\": \"q\"", 1);
+    std::fs::write(&cp, text).unwrap();
+    assert!(Contract::load(&cp).is_err());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn calibration_reaches_the_target_on_every_seed() {
+    let e = env();
+    let o = observer(&e);
+    for seed in 0..20 {
+        let data = draw(&o, &e, 500 + 37 * seed as usize, 100 + seed);
+        let c = learn(
+            "a",
+            &data,
+            region(),
+            e.bounds.clone(),
+            &opts(0.8, None),
+            None,
+        )
+        .unwrap();
+        let need = ((c.pr + c.epsilon) * data.len() as f64).ceil() as usize;
+        let inside = (c.training.joint * data.len() as f64).round() as usize;
+        assert!(inside >= need, "seed {seed}: {inside} < {need}");
+    }
 }

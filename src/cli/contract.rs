@@ -87,12 +87,18 @@ fn learn(
                 anyhow::bail!("--samples {n} < {need}, the samples Proposition 2 needs at epsilon = {:?}, delta = {}", setup.learn.epsilon, setup.learn.delta);
             }
         }
+        if n > versa::contracts::MAX_SAMPLES {
+            anyhow::bail!(
+                "--samples {n}: at most {} samples",
+                versa::contracts::MAX_SAMPLES
+            );
+        }
         setup.samples = n;
     }
     if let Some(s) = seed {
         setup.seed = s;
     }
-    let total = (setup.samples + setup.validation) as u64;
+    let total = setup.samples.saturating_add(setup.validation) as u64;
     let t0 = std::time::Instant::now();
     let learned = progress::count("sampling the observer", total, |tick| {
         p.learn(&loaded.scenario, tick)

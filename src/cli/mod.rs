@@ -3,6 +3,7 @@
 
 mod contract;
 mod progress;
+mod render;
 mod summary;
 
 use std::path::{Path, PathBuf};
@@ -80,6 +81,23 @@ enum Command {
     /// Learn a perception contract, or check one against data.
     #[command(subcommand)]
     Contract(contract::ContractCommand),
+    /// Render the AutoLand camera's view of a state under an environment (PNG).
+    Render {
+        /// A scenario with an aircraft agent.
+        scenario: PathBuf,
+        /// The state `x,y,z,psi,theta[,v]` (default: the centre of the initial box).
+        #[arg(long, allow_hyphen_values = true)]
+        state: Option<String>,
+        /// The environment `ambient,sun` (default: nominal `1.0,0.0`).
+        #[arg(long, allow_hyphen_values = true)]
+        env: Option<String>,
+        /// The PNG to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Draw the runway keypoints.
+        #[arg(long)]
+        keypoints: bool,
+    },
     /// Plot a result file.
     Plot {
         /// A `result.json` written by simulate, verify or falsify.
@@ -115,6 +133,16 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Contract(cmd) => {
             contract::run(cmd)?;
+            return Ok(ExitCode::SUCCESS);
+        }
+        Command::Render {
+            scenario,
+            state,
+            env,
+            out,
+            keypoints,
+        } => {
+            render::run(&scenario, state, env, out, keypoints)?;
             return Ok(ExitCode::SUCCESS);
         }
         Command::Plot { result, x, y, out } => {

@@ -22,12 +22,17 @@ pub struct DimContract {
 }
 
 impl DimContract {
-    /// M_r(x) ≥ 0.
+    /// M_r(x) ≥ 0 (NaN where the model is undefined).
     pub fn radius_at(&self, x: &[f64]) -> f64 {
-        self.radius.eval(x).max(0.0)
+        let r = self.radius.eval(x);
+        if r.is_nan() {
+            r
+        } else {
+            r.max(0.0)
+        }
     }
 
-    /// Whether the estimate `y` lies in the contract's interval at `x`.
+    /// Whether the estimate `y` lies in the contract's interval at `x` (never where a model is NaN).
     pub fn holds(&self, x: &[f64], y: f64) -> bool {
         (y - self.centre.eval(x)).abs() <= self.radius_at(x)
     }
@@ -136,6 +141,14 @@ impl Contract {
         let n = c.state_names.len();
         for d in &c.dims {
             let ok = d.index < n
+                && c.state_names[d.index] == d.var
+                && [&d.centre, &d.radius].iter().all(|m| {
+                    m.index
+                        .iter()
+                        .zip(&m.inputs)
+                        .all(|(&i, name)| i < n && c.state_names[i] == *name)
+                        && m.scale.iter().all(|&s| s > 0.0)
+                })
                 && [&d.centre, &d.radius].iter().all(|m| {
                     m.index.iter().all(|&i| i < n)
                         && m.index.len() == m.inputs.len()
@@ -151,7 +164,7 @@ impl Contract {
             if !ok {
                 return Err(ContractError::invalid(
                     format!("{}: dims.{}", path.display(), d.var),
-                    "inconsistent model (indices, sizes or non-finite coefficients)",
+                    "inconsistent model (indices, names, sizes, scales or non-finite coefficients)",
                 ));
             }
         }

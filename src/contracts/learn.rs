@@ -68,8 +68,16 @@ impl Default for LearnOptions {
 /// Proposition 2: the samples n = ⌈ln(1/δ) / (2ε²)⌉ that make the empirical
 /// conformance within ε of the true one with confidence 1 − δ.
 pub fn hoeffding_samples(epsilon: f64, delta: f64) -> usize {
-    ((1.0 / delta).ln() / (2.0 * epsilon * epsilon)).ceil() as usize
+    let n = ((1.0 / delta).ln() / (2.0 * epsilon * epsilon)).ceil();
+    if n.is_finite() && n < usize::MAX as f64 {
+        n as usize
+    } else {
+        usize::MAX
+    }
 }
+
+/// The most samples LearnContract accepts to draw (10^8).
+pub const MAX_SAMPLES: usize = 100_000_000;
 
 /// The ε that `n` samples give at confidence 1 − δ: sqrt(ln(1/δ) / (2n)).
 pub fn hoeffding_epsilon(n: usize, delta: f64) -> f64 {
@@ -97,6 +105,13 @@ impl LearnOptions {
                 return Err(ContractError::invalid(
                     "contract.epsilon",
                     format!("must be > 0 with pr + epsilon <= 1, got {e}"),
+                ));
+            }
+            let n = hoeffding_samples(e, self.delta);
+            if n > MAX_SAMPLES {
+                return Err(ContractError::invalid(
+                    "contract.epsilon",
+                    format!("epsilon = {e} needs {n} samples, more than {MAX_SAMPLES}"),
                 ));
             }
         }
@@ -241,16 +256,33 @@ pub fn learn(
                 .fold(f64::NEG_INFINITY, f64::max)
         })
         .collect();
-    let k = ((target * n as f64).ceil() as usize).clamp(1, n);
+    // k = ⌈target·n⌉, guarded against target·n rounding down onto an integer.
+    let mut k = ((target * n as f64).ceil() as usize).clamp(1, n);
+    while k < n && (k as f64) < target * n as f64 {
+        k += 1;
+    }
     need.select_nth_unstable_by(k - 1, f64::total_cmp);
     let c = need[k - 1];
-    // Nudge by a few ulps of the shift so that rounding in evaluation keeps the k-th sample inside.
     for (d, dim) in dims.iter_mut().enumerate() {
-        let s = c * scale[d];
-        dim.radius
-            .shift(s + s.abs() * 1e-12 + f64::EPSILON * scale[d]);
+        dim.radius.shift(c * scale[d]);
     }
-    let training = conformance(&dims, data, opts.delta);
+    // Rounding in the models' evaluation can leave the k-th sample just
+    // outside: recount and widen by growing margins until k samples conform.
+    let mut training = conformance(&dims, data, opts.delta);
+    let mut margin = 1e-12 * (1.0 + c.abs());
+    while training.joint * (n as f64) < k as f64 - 0.5 {
+        if !margin.is_finite() || margin > 1e6 {
+            return Err(ContractError::invalid(
+                "contract",
+                "the radius calibration did not converge (non-finite models?)",
+            ));
+        }
+        for (d, dim) in dims.iter_mut().enumerate() {
+            dim.radius.shift(margin * scale[d]);
+        }
+        margin *= 4.0;
+        training = conformance(&dims, data, opts.delta);
+    }
     let validation = validation.map(|v| conformance(&dims, v, opts.delta));
     Ok(Contract {
         agent: agent.to_string(),

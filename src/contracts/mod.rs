@@ -19,7 +19,9 @@ pub use basis::{Basis, Model};
 pub use contract::{Conformance, Contract, DimContract};
 pub use dataset::{sample, Dataset, Distribution, SampleOptions};
 pub use environment::Environment;
-pub use learn::{hoeffding_epsilon, hoeffding_samples, learn, LearnOptions, ModelSpec, SELF};
+pub use learn::{
+    hoeffding_epsilon, hoeffding_samples, learn, LearnOptions, ModelSpec, MAX_SAMPLES, SELF,
+};
 pub use observer::Observer;
 pub use synthetic::Synthetic;
 

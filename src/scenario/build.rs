@@ -98,7 +98,8 @@ pub fn build(
     for (i, a) in file.agents.iter().enumerate() {
         if let Some(sf) = &a.sensor {
             let scn = || assemble(placeholders.clone());
-            if let Some(s) = perception_sensor(sf, i, perception.as_ref(), &scn, base)? {
+            if let Some(s) = perception_sensor(sf, i, &states[i], perception.as_ref(), &scn, base)?
+            {
                 specs[i].sensor = s;
             }
         }

@@ -375,7 +375,16 @@ fn setup(c: &ContractFile, names: &[String], seed: u64) -> Result<ContractSetup,
         distribution: c.distribution.clone(),
         runs,
         samples,
-        validation: c.validation.unwrap_or(2000).max(1),
+        validation: match c.validation {
+            Some(0) => {
+                return Err(bad(
+                    "contract.validation",
+                    "must be at least 1 (the reported bound comes from fresh samples)",
+                ))
+            }
+            Some(v) => v,
+            None => samples,
+        },
         seed: c.seed.unwrap_or(seed),
     })
 }
@@ -475,6 +484,7 @@ pub(crate) fn perception(
 pub(crate) fn perception_sensor(
     s: &SensorFile,
     i: usize,
+    states: &[String],
     perception: Option<&Perception>,
     scenario: &dyn Fn() -> Result<Scenario, ScenarioError>,
     base: Option<&Path>,
@@ -488,7 +498,17 @@ pub(crate) fn perception_sensor(
             let contract = match &s.path {
                 Some(p) => {
                     let path = base.map_or_else(|| Path::new(p).to_path_buf(), |b| b.join(p));
-                    Contract::load(&path).map_err(|e| bad(at("path"), e.to_string()))?
+                    let c = Contract::load(&path).map_err(|e| bad(at("path"), e.to_string()))?;
+                    if c.state_names != states {
+                        return Err(bad(
+                            at("path"),
+                            format!(
+                                "the contract is over the states {:?} (agent '{}'); this agent's states are {:?}",
+                                c.state_names, c.agent, states
+                            ),
+                        ));
+                    }
+                    c
                 }
                 None => {
                     let p = perception.filter(|p| p.agent == i).ok_or_else(|| {

@@ -98,7 +98,7 @@ pub struct ContractFile {
     /// Training samples (default: Proposition 2's n for epsilon and delta).
     #[serde(default)]
     pub samples: Option<usize>,
-    /// Fresh validation samples (default 2000).
+    /// Fresh validation samples (default: as many as `samples`, so the reported bound has the same ε).
     #[serde(default)]
     pub validation: Option<usize>,
     /// Seed of the sampling (default: the scenario's seed).

@@ -37,6 +37,25 @@ impl ContractSensor {
         }
         Ok(())
     }
+
+    /// A box must lie in the region the contract was learned on: outside it
+    /// the models extrapolate and promise nothing.
+    fn check_region(&self, x: &[Interval]) -> Result<(), SensorError> {
+        self.check(x.len())?;
+        let region = &self.contract.region;
+        for (i, (b, r)) in x.iter().zip(region.intervals()).enumerate() {
+            if b.is_nan() || !r.contains_interval(b) {
+                return Err(SensorError::Failed {
+                    sensor: "contract".into(),
+                    message: format!(
+                        "a reachable box leaves the contract's region in '{}': [{}, {}] is not inside [{}, {}]; learn the contract on a larger region",
+                        region.names()[i], b.lo, b.hi, r.lo, r.hi
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Sensor for ContractSensor {
@@ -61,7 +80,7 @@ impl Sensor for ContractSensor {
     }
 
     fn observe_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-        self.check(x.len())?;
+        self.check_region(x)?;
         let mut y = x.to_vec();
         for d in &self.contract.dims {
             let r = d.max_radius(x);
@@ -74,9 +93,12 @@ impl Sensor for ContractSensor {
         let c = &self.contract;
         let vars: Vec<&str> = c.dims.iter().map(|d| d.var.as_str()).collect();
         Some(format!(
-            "observations of {} lie in the perception contract M(x); it holds with probability >= {} at confidence {:.0} % (Hoeffding, {} samples, joint training conformance {:.2} %) for states from the contract's region and environments {}",
+            "observations of {} lie in the perception contract M(x) (target pr = {}); on {} fresh samples it held {:.2} %, so the true conformance is >= {:.2} % at confidence {:.0} % (Hoeffding; fitted on {} samples at {:.2} %), for states of the contract's region and environments {}",
             vars.join(", "),
             c.pr,
+            c.validation.as_ref().map_or(0, |v| v.samples),
+            100.0 * c.validation.as_ref().map_or(f64::NAN, |v| v.joint),
+            100.0 * c.validation.as_ref().map_or(f64::NAN, |v| v.lower_bound),
             100.0 * (1.0 - c.delta),
             c.training.samples,
             100.0 * c.training.joint,
@@ -92,7 +114,7 @@ impl Sensor for ContractSensor {
     }
 
     fn error_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-        self.check(x.len())?;
+        self.check_region(x)?;
         let mut e = vec![Interval::point(0.0); x.len()];
         for d in &self.contract.dims {
             let r = d.max_radius(x);

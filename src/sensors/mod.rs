@@ -6,6 +6,7 @@
 //! every state in a box). A sensor without set semantics (a real perception
 //! pipeline) says so with [`SensorError::NoSetSemantics`], never a guess.
 
+pub mod camera;
 mod contract;
 mod ideal;
 mod noisy;

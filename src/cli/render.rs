@@ -1,0 +1,118 @@
+//! `versa render`: the AutoLand camera's view of a state under an environment.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use tiny_skia::{Color, Paint, PathBuilder, Stroke, Transform};
+
+use versa::sensors::camera::{
+    camera_pose, keypoints, noise_seed, Lighting, PinholeCamera, Renderer, Scene,
+};
+
+use super::load;
+
+/// Parse `a,b,c` into numbers.
+fn numbers(s: &str, what: &str) -> Result<Vec<f64>> {
+    s.split(',')
+        .map(|v| {
+            v.trim()
+                .parse::<f64>()
+                .with_context(|| format!("--{what}: `{v}` is not a number"))
+        })
+        .collect()
+}
+
+/// Render the view from `state` (default: the centre of the first agent's
+/// initial box) under `env` (default: nominal) to a PNG.
+pub fn run(
+    scenario: &Path,
+    state: Option<String>,
+    env: Option<String>,
+    out: PathBuf,
+    draw_keypoints: bool,
+) -> Result<()> {
+    let loaded = load(scenario)?;
+    let agent = &loaded.scenario.agents[0];
+    let names = agent.agent.state_names();
+    if names.len() < 5 || names[..5] != ["x", "y", "z", "psi", "theta"] {
+        bail!(
+            "{}: the camera needs an aircraft agent (states x, y, z, psi, theta, …)",
+            scenario.display()
+        );
+    }
+    let x = match state {
+        Some(s) => {
+            let v = numbers(&s, "state")?;
+            if v.len() < 5 {
+                bail!("--state: give x,y,z,psi,theta (got {} numbers)", v.len());
+            }
+            v
+        }
+        None => agent.init.centre(),
+    };
+    let e = match env {
+        Some(s) => {
+            let v = numbers(&s, "env")?;
+            if v.len() != 2 {
+                bail!("--env: give ambient,sun (got {} numbers)", v.len());
+            }
+            v
+        }
+        None => vec![1.0, 0.0],
+    };
+    if x.iter().chain(&e).any(|v| !v.is_finite()) {
+        bail!("--state and --env must be finite");
+    }
+    let camera = PinholeCamera::default();
+    let scene = Scene::default();
+    let pose = camera_pose(&x);
+    let light = Lighting {
+        ambient: e[0],
+        sun: e[1],
+    };
+    let mut pix = Renderer {
+        scene: &scene,
+        camera,
+    }
+    .render(&pose, &light, noise_seed(&x, &e));
+    let mut shown = 0;
+    if draw_keypoints {
+        let mut paint = Paint::default();
+        paint.set_color(Color::from_rgba8(230, 40, 40, 255));
+        paint.anti_alias = true;
+        let stroke = Stroke {
+            width: 1.5,
+            ..Stroke::default()
+        };
+        for k in keypoints() {
+            if let Some(p) = camera
+                .project(&pose, &k.position)
+                .filter(|p| camera.in_image(p))
+            {
+                let mut pb = PathBuilder::new();
+                pb.push_circle(p.x as f32, p.y as f32, 4.0);
+                if let Some(path) = pb.finish() {
+                    pix.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+                    shown += 1;
+                }
+            }
+        }
+    }
+    pix.save_png(&out)
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    println!(
+        "wrote {} ({}×{}, state x={:.1} y={:.1} z={:.1} psi={:.4} theta={:.4}, ambient {}, sun {}{})",
+        out.display(),
+        camera.width,
+        camera.height,
+        x[0],
+        x[1],
+        x[2],
+        x[3],
+        x[4],
+        e[0],
+        e[1],
+        if draw_keypoints { format!(", {shown} true keypoints drawn") } else { String::new() }
+    );
+    Ok(())
+}

@@ -1,0 +1,100 @@
+//! Camera geometry and rendering properties.
+
+use nalgebra::Point3;
+
+use super::*;
+
+fn approach_state(x: f64) -> Vec<f64> {
+    let g = crate::agents::GlidePath::default();
+    let d = touchdown_x() - x;
+    vec![x, 0.0, d * g.slope.tan(), 0.0, -g.slope, 10.0]
+}
+
+#[test]
+fn the_glide_path_aims_at_the_touchdown_point() {
+    // Along the reference the aiming point is at the image centre.
+    let cam = PinholeCamera::default();
+    for x in [-3000.0, -2000.0, -1000.0] {
+        let pose = camera_pose(&approach_state(x));
+        let p = cam.project(&pose, &Point3::origin()).unwrap();
+        assert!(
+            (p.x - 320.0).abs() < 1e-6 && (p.y - 240.0).abs() < 1e-6,
+            "{p:?}"
+        );
+    }
+    assert!((touchdown_x() - (-3000.0 + 120.0 / 3f64.to_radians().tan())).abs() < 1e-9);
+}
+
+#[test]
+fn the_runway_is_wide_enough_at_the_start_of_the_approach() {
+    let cam = PinholeCamera::default();
+    let pose = camera_pose(&approach_state(-3020.0));
+    let l = cam
+        .project(&pose, &Point3::new(THRESHOLD, HALF_WIDTH, 0.0))
+        .unwrap();
+    let r = cam
+        .project(&pose, &Point3::new(THRESHOLD, -HALF_WIDTH, 0.0))
+        .unwrap();
+    let w = (l.x - r.x).abs();
+    assert!(w >= 15.0, "threshold {w} px wide");
+    // Left of the runway is left in the image (x right, y down).
+    assert!(l.x < r.x);
+    // Every keypoint is in view from the reference approach.
+    for k in keypoints() {
+        let p = cam.project(&pose, &k.position).unwrap();
+        assert!(cam.in_image(&p), "{} at {p:?}", k.name);
+    }
+}
+
+fn mean_luma(p: &tiny_skia::Pixmap) -> f64 {
+    let d = p.data();
+    d.chunks_exact(4)
+        .map(|c| 0.299 * c[0] as f64 + 0.587 * c[1] as f64 + 0.114 * c[2] as f64)
+        .sum::<f64>()
+        / (d.len() / 4) as f64
+}
+
+/// Mean luma over a small window around the aiming-point region of the runway.
+fn runway_luma(p: &tiny_skia::Pixmap, cam: &PinholeCamera, pose: &CameraPose) -> f64 {
+    let c = cam.project(pose, &Point3::new(-150.0, 0.0, 0.0)).unwrap();
+    let (mut s, mut n) = (0.0, 0.0);
+    for dy in -1..=1 {
+        for dx in -6..=6 {
+            let (x, y) = (c.x as i64 + dx, c.y as i64 + dy);
+            let px = p.pixel(x as u32, y as u32).unwrap();
+            s += 0.299 * px.red() as f64 + 0.587 * px.green() as f64 + 0.114 * px.blue() as f64;
+            n += 1.0;
+        }
+    }
+    s / n
+}
+
+#[test]
+fn light_changes_what_the_camera_sees() {
+    let scene = Scene::default();
+    let cam = PinholeCamera::default();
+    let r = Renderer {
+        scene: &scene,
+        camera: cam,
+    };
+    let x = approach_state(-1700.0);
+    let pose = camera_pose(&x);
+    let shot = |a: f64, s: f64| {
+        r.render(
+            &pose,
+            &Lighting { ambient: a, sun: s },
+            noise_seed(&x, &[a, s]),
+        )
+    };
+    let (dark, nominal, bright) = (shot(0.2, 0.0), shot(1.0, 0.0), shot(1.2, 0.0));
+    assert!(mean_luma(&dark) + 20.0 < mean_luma(&nominal));
+    assert!(mean_luma(&nominal) < mean_luma(&bright));
+    // A lower sun ahead puts a glint on the runway: it gets brighter.
+    let glint = shot(1.0, 0.35);
+    assert!(runway_luma(&glint, &cam, &pose) > runway_luma(&nominal, &cam, &pose) + 10.0);
+    // Deterministic in (x, e); the noise differs between states.
+    assert_eq!(shot(1.0, 0.0).data(), nominal.data());
+    let y = approach_state(-1699.0);
+    let other = r.render(&pose, &Lighting::default(), noise_seed(&y, &[1.0, 0.0]));
+    assert_ne!(other.data(), nominal.data());
+}
