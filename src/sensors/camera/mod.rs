@@ -7,6 +7,7 @@
 //! coordinates are world coordinates shifted by that much along x.
 
 mod pinhole;
+pub mod pnp;
 mod render;
 mod scene;
 
@@ -34,3 +35,24 @@ pub fn camera_pose(state: &[f64]) -> CameraPose {
 
 #[cfg(test)]
 mod tests;
+
+/// The intrinsics of a camera, for [`pnp`].
+pub fn intrinsics(c: &PinholeCamera) -> pnp::Intrinsics {
+    let (cx, cy) = c.principal();
+    pnp::Intrinsics {
+        fx: c.focal,
+        fy: c.focal,
+        cx,
+        cy,
+    }
+}
+
+/// The aircraft state ⟨x, y, z, ψ, θ⟩ (world frame) of a camera pose found by PnP (roll is dropped).
+pub fn pose_to_state(p: &pnp::Pose) -> [f64; 5] {
+    let c = p.camera_centre();
+    let r = p.rotation.matrix();
+    let f = r.row(2);
+    let psi = f[1].atan2(f[0]);
+    let theta = f[2].clamp(-1.0, 1.0).asin();
+    [c.x + touchdown_x(), c.y, c.z, psi, theta]
+}

@@ -98,3 +98,32 @@ fn light_changes_what_the_camera_sees() {
     let other = r.render(&pose, &Lighting::default(), noise_seed(&y, &[1.0, 0.0]));
     assert_ne!(other.data(), nominal.data());
 }
+
+#[test]
+fn pnp_on_the_projected_keypoints_recovers_the_state() {
+    use nalgebra::Point2;
+    let cam = PinholeCamera::default();
+    let k = intrinsics(&cam);
+    let world: Vec<Point3<f64>> = keypoints().iter().map(|k| k.position).collect();
+    for x0 in [-3000.0, -2000.0, -1200.0] {
+        let mut s = approach_state(x0);
+        s[1] = 4.0;
+        s[3] = 0.01;
+        s[4] -= 0.004;
+        let pose = camera_pose(&s);
+        let image: Vec<Point2<f64>> = world
+            .iter()
+            .map(|p| cam.project(&pose, p).unwrap())
+            .collect();
+        let sol = pnp::solve_pnp_ransac(&world, &image, &k, &pnp::PnpOptions::default()).unwrap();
+        let est = pose_to_state(&sol.pose);
+        let d = touchdown_x() - x0;
+        assert!((est[0] - s[0]).abs() < 1e-6 * d, "x {} vs {}", est[0], s[0]);
+        assert!((est[1] - s[1]).abs() < 1e-6 * d && (est[2] - s[2]).abs() < 1e-6 * d);
+        assert!(
+            (est[3] - s[3]).abs() < 1e-8 && (est[4] - s[4]).abs() < 1e-8,
+            "{est:?} vs {s:?}"
+        );
+        assert_eq!(sol.inliers.len(), world.len());
+    }
+}
