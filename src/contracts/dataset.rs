@@ -183,6 +183,24 @@ impl Dataset {
                 _ => return Err(io(path, format!("header column {} `{col}`: expected x.NAME…, e.NAME…, y.NAME… in that order", c + 1))),
             }
         }
+        if sn.is_empty() || on.is_empty() {
+            return Err(io(
+                path,
+                "the header needs at least one x.NAME and one y.NAME column",
+            ));
+        }
+        for names in [&sn, &en, &on] {
+            if let Some(n) = names
+                .iter()
+                .enumerate()
+                .find(|(i, n)| n.is_empty() || names[..*i].contains(n))
+            {
+                return Err(io(
+                    path,
+                    format!("header: column name `{}` is empty or repeated", n.1),
+                ));
+            }
+        }
         let w = sn.len() + en.len() + on.len();
         let mut d = Dataset::empty(sn, en, on);
         let mut row = Vec::with_capacity(w);

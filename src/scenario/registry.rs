@@ -60,10 +60,7 @@ impl<'a> Params<'a> {
     /// A required finite number.
     pub fn f64(&self, name: &str) -> Result<f64, ScenarioError> {
         match self.take(name) {
-            None => Err(self.error(
-                name,
-                format!("missing (agent kind '{}' needs it)", self.kind),
-            )),
+            None => Err(self.error(name, format!("missing (kind '{}' needs it)", self.kind))),
             Some(_) => self.f64_or(name, f64::NAN),
         }
     }
@@ -90,7 +87,7 @@ impl<'a> Params<'a> {
             Some(k) => Err(self.error(
                 k,
                 format!(
-                    "unknown parameter for agent kind '{}' (it takes: {})",
+                    "unknown parameter for kind '{}' (it takes: {})",
                     self.kind,
                     used.join(", ")
                 ),
@@ -287,6 +284,9 @@ fn synthetic_observer(c: &ObserverContext) -> Result<Arc<dyn Observer>, Scenario
         }
     }
     let gain = p.f64_or("range_gain", 0.0)?;
+    if gain < 0.0 {
+        return Err(p.error("range_gain", format!("must be >= 0, got {gain}")));
+    }
     if let Some(v) = p.value("range") {
         let n = v
             .as_str()
