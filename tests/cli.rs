@@ -430,3 +430,57 @@ fn an_observer_simulates_but_cannot_verify() {
     );
     assert!(!err.contains("panicked"));
 }
+
+#[test]
+fn render_writes_a_view_and_refuses_bad_input() {
+    let d = out_dir("render");
+    std::fs::create_dir_all(&d).unwrap();
+    let img = d.join("view.png");
+    let o = versa(&[
+        "render",
+        "scenarios/autoland.json",
+        "--keypoints",
+        "--out",
+        img.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("14 true keypoints drawn"));
+    let bytes = std::fs::read(&img).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    for (args, msg) in [
+        (
+            vec!["render", "scenarios/vanderpol.json"],
+            "needs an aircraft agent",
+        ),
+        (
+            vec!["render", "scenarios/autoland.json", "--state", "1,2"],
+            "--state: give x,y,z,psi,theta",
+        ),
+        (
+            vec!["render", "scenarios/autoland.json", "--env", "1,nan"],
+            "must be finite",
+        ),
+        (
+            vec![
+                "render",
+                "scenarios/autoland.json",
+                "--grid",
+                "--env",
+                "1,0",
+            ],
+            "drop --env",
+        ),
+    ] {
+        let mut a = args.clone();
+        a.extend(["--out", img.to_str().unwrap()]);
+        let o = versa(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(msg), "{args:?}: {err}");
+    }
+}

@@ -97,6 +97,9 @@ enum Command {
         /// Draw the runway keypoints.
         #[arg(long)]
         keypoints: bool,
+        /// A 3 × 3 montage over the environment grid (ambient 0.2, 0.7, 1.2 × sun −0.1, 0.25, 0.6).
+        #[arg(long)]
+        grid: bool,
     },
     /// Plot a result file.
     Plot {
@@ -141,8 +144,9 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             env,
             out,
             keypoints,
+            grid,
         } => {
-            render::run(&scenario, state, env, out, keypoints)?;
+            render::run(&scenario, state, env, out, keypoints, grid)?;
             return Ok(ExitCode::SUCCESS);
         }
         Command::Plot { result, x, y, out } => {

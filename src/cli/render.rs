@@ -6,10 +6,15 @@ use anyhow::{bail, Context, Result};
 use tiny_skia::{Color, Paint, PathBuilder, Stroke, Transform};
 
 use versa::sensors::camera::{
-    camera_pose, keypoints, noise_seed, Lighting, PinholeCamera, Renderer, Scene,
+    camera_pose, keypoints, montage, noise_seed, Lighting, PinholeCamera, Renderer, Scene,
 };
 
 use super::load;
+
+/// The environment grid of `--grid`: rows of ambient light…
+const GRID_AMBIENT: [f64; 3] = [0.2, 0.7, 1.2];
+/// …and columns of sun angle.
+const GRID_SUN: [f64; 3] = [-0.1, 0.25, 0.6];
 
 /// Parse `a,b,c` into numbers.
 fn numbers(s: &str, what: &str) -> Result<Vec<f64>> {
@@ -30,7 +35,11 @@ pub fn run(
     env: Option<String>,
     out: PathBuf,
     draw_keypoints: bool,
+    grid: bool,
 ) -> Result<()> {
+    if grid && (env.is_some() || draw_keypoints) {
+        bail!("--grid renders its own environments, without keypoints: drop --env and --keypoints");
+    }
     let loaded = load(scenario)?;
     let agent = &loaded.scenario.agents[0];
     let names = agent.agent.state_names();
@@ -70,6 +79,29 @@ pub fn run(
         ambient: e[0],
         sun: e[1],
     };
+    if grid {
+        let r = Renderer {
+            scene: &scene,
+            camera,
+        };
+        let mut shots = Vec::new();
+        for a in GRID_AMBIENT {
+            for s in GRID_SUN {
+                let e = [a, s];
+                shots.push(r.render(&pose, &Lighting { ambient: a, sun: s }, noise_seed(&x, &e)));
+            }
+        }
+        let m = montage(&shots, GRID_SUN.len(), 3).context("montage")?;
+        m.save_png(&out)
+            .with_context(|| format!("cannot write {}", out.display()))?;
+        println!(
+            "wrote {} (rows: ambient {:?}; columns: sun {:?}; each view at a third of its size)",
+            out.display(),
+            GRID_AMBIENT,
+            GRID_SUN
+        );
+        return Ok(());
+    }
     let mut pix = Renderer {
         scene: &scene,
         camera,

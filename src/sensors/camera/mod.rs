@@ -6,11 +6,13 @@
 //! point, which the glide path reaches at world x = [`touchdown_x`]; scene
 //! coordinates are world coordinates shifted by that much along x.
 
+mod montage;
 mod pinhole;
 pub mod pnp;
 mod render;
 mod scene;
 
+pub use montage::montage;
 pub use pinhole::{CameraPose, PinholeCamera};
 pub use render::{noise_seed, Lighting, Renderer, SUN_TOP};
 pub use scene::{

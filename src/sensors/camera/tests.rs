@@ -127,3 +127,22 @@ fn pnp_on_the_projected_keypoints_recovers_the_state() {
         assert_eq!(sol.inliers.len(), world.len());
     }
 }
+
+#[test]
+fn a_montage_averages_blocks_and_lays_out_rows() {
+    let mut a = tiny_skia::Pixmap::new(6, 4).unwrap();
+    a.fill(tiny_skia::Color::from_rgba8(100, 0, 0, 255));
+    let mut b = tiny_skia::Pixmap::new(6, 4).unwrap();
+    b.fill(tiny_skia::Color::from_rgba8(0, 200, 0, 255));
+    // One pixel of b made white: its 2 × 2 block averages to a quarter of the way.
+    b.pixels_mut()[0] = tiny_skia::PremultipliedColorU8::from_rgba(255, 255, 255, 255).unwrap();
+    let m = montage(&[a.clone(), b, a.clone()], 2, 2).unwrap();
+    assert_eq!((m.width(), m.height()), (3 + 4 + 3, 2 + 4 + 2));
+    let px = |x: u32, y: u32| m.pixel(x, y).unwrap();
+    assert_eq!(px(0, 0).red(), 100);
+    assert_eq!(px(7, 0).red(), 255 / 4);
+    assert_eq!(px(7, 0).green() as u32, (255 + 3 * 200) / 4);
+    assert_eq!(px(0, 6).red(), 100);
+    // Different sizes are refused.
+    assert!(montage(&[a, tiny_skia::Pixmap::new(4, 4).unwrap()], 2, 2).is_none());
+}
