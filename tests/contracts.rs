@@ -428,3 +428,54 @@ fn calibration_reaches_the_target_on_every_seed() {
         assert!(inside >= need, "seed {seed}: {inside} < {need}");
     }
 }
+
+#[test]
+fn trajectory_data_come_from_closed_loop_runs() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/autoland-contract.json");
+    let mut s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    s["agents"][0]["sensor"] = serde_json::json!({"kind": "ideal"});
+    s["contract"]["distribution"] = serde_json::json!("trajectory");
+    s["contract"]["runs"] = serde_json::json!(5);
+    s["contract"]["epsilon"] = serde_json::Value::Null;
+    s["contract"]["samples"] = serde_json::json!(2000);
+    s["contract"].as_object_mut().unwrap().remove("region");
+    let l = scenario::from_str(&s.to_string(), &Registry::with_builtins()).unwrap();
+    let p = l.perception.as_ref().unwrap();
+    let data = p
+        .draw(&l.scenario, &p.environment, 2000, 3, &|_| {})
+        .unwrap();
+    assert_eq!(data.len(), 2000);
+    // Every sampled state is a state of one of the five runs (ideal sensor, same seed).
+    let mut ideal = l.scenario.clone();
+    ideal.agents[0].sensor = Arc::new(versa::sensors::Ideal);
+    let runs = versa::analysis::simulate(
+        &ideal,
+        &versa::analysis::SimulateOptions {
+            runs: 5,
+            seed: Some(p.setup.as_ref().unwrap().seed),
+        },
+    );
+    let states: Vec<&[f64]> = runs
+        .runs
+        .iter()
+        .flat_map(|r| r.traces[0].points.iter().map(|q| &q[1..]))
+        .collect();
+    for i in 0..data.len() {
+        assert!(
+            states.iter().any(|s| *s == data.x(i)),
+            "sample {i} is not on a run"
+        );
+    }
+    // They spread along the approach, not only near its start.
+    let xs: Vec<f64> = (0..data.len()).map(|i| data.x(i)[0]).collect();
+    let (lo, hi) = xs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    assert!(hi - lo > 1000.0, "x spans only [{lo}, {hi}]");
+    // And a contract learns on them over their hull.
+    let c = p.learn_on(&data, &data, &p.environment).unwrap();
+    assert!(c.region.contains_point(data.x(0)));
+}
