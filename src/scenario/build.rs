@@ -322,14 +322,14 @@ fn sensor(
         // Built once the perception is known (see `perception_sensor`).
         "contract" | "observer" => Ok(Arc::new(Ideal)),
         "ideal" => {
-            if s.width.is_some() || s.path.is_some() || s.env.is_some() {
-                return Err(bad(at("kind"), "the ideal sensor takes no settings"));
+            if let Some(k) = s.stray_key(&[]) {
+                return Err(bad(at(k), "the ideal sensor takes no settings"));
             }
             Ok(Arc::new(Ideal))
         }
         "noisy" => {
-            if s.path.is_some() || s.env.is_some() {
-                return Err(bad(at("kind"), "a noisy sensor takes only 'width'"));
+            if let Some(k) = s.stray_key(&["width"]) {
+                return Err(bad(at(k), "a noisy sensor takes only 'width'"));
             }
             let w = s
                 .width

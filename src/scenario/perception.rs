@@ -492,8 +492,8 @@ pub(crate) fn perception_sensor(
     let at = |f: &str| format!("agents[{i}].sensor.{f}");
     match s.kind.as_str() {
         "contract" => {
-            if s.width.is_some() || s.env.is_some() {
-                return Err(bad(at("kind"), "a contract sensor takes only 'path'"));
+            if let Some(k) = s.stray_key(&["path"]) {
+                return Err(bad(at(k), "a contract sensor takes only 'path'"));
             }
             let contract = match &s.path {
                 Some(p) => {
@@ -525,8 +525,8 @@ pub(crate) fn perception_sensor(
             Ok(Some(Arc::new(ContractSensor::new(Arc::new(contract)))))
         }
         "observer" => {
-            if s.width.is_some() || s.path.is_some() {
-                return Err(bad(at("kind"), "an observer sensor takes only 'env'"));
+            if let Some(k) = s.stray_key(&["env"]) {
+                return Err(bad(at(k), "an observer sensor takes only 'env'"));
             }
             let p = perception.filter(|p| p.agent == i).ok_or_else(|| {
                 bad(

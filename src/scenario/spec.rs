@@ -59,6 +59,20 @@ pub struct ScenarioFile {
     pub contract: Option<ContractFile>,
 }
 
+impl SensorFile {
+    /// The first setting present that a sensor of this kind does not take.
+    pub fn stray_key(&self, allowed: &[&str]) -> Option<&'static str> {
+        [
+            ("width", self.width.is_some()),
+            ("path", self.path.is_some()),
+            ("env", self.env.is_some()),
+        ]
+        .into_iter()
+        .find(|(k, present)| *present && !allowed.contains(k))
+        .map(|(k, _)| k)
+    }
+}
+
 /// The environment set: parameter ranges and the nominal point.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
