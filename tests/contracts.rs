@@ -79,25 +79,26 @@ fn opts(pr: f64, eps: Option<f64>) -> LearnOptions {
     }
 }
 
-fn learn_on(env: &Environment, pr: f64, eps: f64, seed: u64) -> (Contract, Synthetic) {
-    let o = observer(&env_full());
+fn learn_on(within: &Environment, pr: f64, eps: f64, seed: u64) -> (Contract, Synthetic) {
+    // The observer's own environment stays the full box: its nominal and failure region are fixed.
+    let o = observer(&env());
     let n = hoeffding_samples(eps, 0.01);
-    let data = draw(&o, env, n, seed);
-    let c = learn(
-        "agent",
-        &data,
-        region(),
-        env.bounds.clone(),
-        &opts(pr, Some(eps)),
-        None,
+    let data = draw(&o, within, n, seed);
+    (
+        fit("agent", &data, within, &opts(pr, Some(eps)), None).unwrap(),
+        o,
     )
-    .unwrap();
-    (c, o)
 }
 
-/// The observer's own environment box (its nominal and failure region stay fixed).
-fn env_full() -> Environment {
-    env()
+/// LearnContract over the test region.
+fn fit(
+    agent: &str,
+    data: &Dataset,
+    env: &Environment,
+    o: &LearnOptions,
+    validation: Option<&Dataset>,
+) -> Result<Contract, versa::contracts::ContractError> {
+    learn(agent, data, region(), env.bounds.clone(), o, validation)
 }
 
 #[test]
@@ -167,27 +168,11 @@ fn the_failure_region_widens_the_contract() {
     let full = env();
     let o = observer(&full);
     let data = draw(&o, &full, 6000, 3);
-    let c_all = learn(
-        "a",
-        &data,
-        region(),
-        full.bounds.clone(),
-        &opts(0.9, None),
-        None,
-    )
-    .unwrap();
+    let c_all = fit("a", &data, &full, &opts(0.9, None), None).unwrap();
     // Dropping the failure corner (the far 20 % in both parameters) narrows the radii.
     let kept = data.filter_env(|e| !(e[0] <= 0.4 && e[1] >= 0.46));
     assert!(kept.len() < data.len());
-    let c_kept = learn(
-        "a",
-        &kept,
-        region(),
-        full.bounds.clone(),
-        &opts(0.9, None),
-        None,
-    )
-    .unwrap();
+    let c_kept = fit("a", &kept, &full, &opts(0.9, None), None).unwrap();
     let x = region().centre();
     for (a, b) in c_all.dims.iter().zip(&c_kept.dims) {
         assert!(b.radius_at(&x) < a.radius_at(&x));
@@ -252,15 +237,7 @@ fn files_round_trip() {
     data.write_csv(&p).unwrap();
     let back = Dataset::read_csv(&p).unwrap();
     assert_eq!(back, data);
-    let c = learn(
-        "a",
-        &data,
-        region(),
-        e.bounds.clone(),
-        &opts(0.8, None),
-        Some(&back),
-    )
-    .unwrap();
+    let c = fit("a", &data, &e, &opts(0.8, None), Some(&back)).unwrap();
     let cp = dir.join("contract.json");
     c.save(&cp).unwrap();
     let c2 = Contract::load(&cp).unwrap();
@@ -286,27 +263,12 @@ fn sample_sizes_follow_proposition_2() {
     let o = observer(&e);
     let data = draw(&o, &e, 3000, 2);
     // Too few samples for the requested ε is an error naming the field.
-    let err = learn(
-        "a",
-        &data,
-        region(),
-        e.bounds.clone(),
-        &opts(0.8, Some(0.02)),
-        None,
-    )
-    .unwrap_err()
-    .to_string();
+    let err = fit("a", &data, &e, &opts(0.8, Some(0.02)), None)
+        .unwrap_err()
+        .to_string();
     assert!(err.starts_with("contract.epsilon"), "{err}");
     // The fixed-data variant returns the ε its n implies.
-    let c = learn(
-        "a",
-        &data,
-        region(),
-        e.bounds.clone(),
-        &opts(0.8, None),
-        None,
-    )
-    .unwrap();
+    let c = fit("a", &data, &e, &opts(0.8, None), None).unwrap();
     assert_eq!(c.epsilon, hoeffding_epsilon(3000, 0.01));
     assert!(c.training.joint >= c.pr + c.epsilon);
     // Sampling is deterministic in the seed.
@@ -372,15 +334,7 @@ fn a_contract_file_must_match_its_agent() {
     let e = env();
     let o = observer(&e);
     let data = draw(&o, &e, 400, 8);
-    let c = learn(
-        "other",
-        &data,
-        region(),
-        e.bounds.clone(),
-        &opts(0.8, None),
-        None,
-    )
-    .unwrap();
+    let c = fit("other", &data, &e, &opts(0.8, None), None).unwrap();
     let dir = std::env::temp_dir().join(format!("versa-contract-match-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let cp = dir.join("c.json");
@@ -414,15 +368,7 @@ fn calibration_reaches_the_target_on_every_seed() {
     let o = observer(&e);
     for seed in 0..20 {
         let data = draw(&o, &e, 500 + 37 * seed as usize, 100 + seed);
-        let c = learn(
-            "a",
-            &data,
-            region(),
-            e.bounds.clone(),
-            &opts(0.8, None),
-            None,
-        )
-        .unwrap();
+        let c = fit("a", &data, &e, &opts(0.8, None), None).unwrap();
         let need = ((c.pr + c.epsilon) * data.len() as f64).ceil() as usize;
         let inside = (c.training.joint * data.len() as f64).round() as usize;
         assert!(inside >= need, "seed {seed}: {inside} < {need}");

@@ -151,16 +151,25 @@ impl Model {
 
     /// The value at the state `x`.
     pub fn eval(&self, x: &[f64]) -> f64 {
-        let z: Vec<f64> = self
-            .index
-            .iter()
-            .zip(&self.mean)
-            .zip(&self.scale)
-            .map(|((&i, m), s)| (x[i] - m) / s)
-            .collect();
-        let mut f = Vec::with_capacity(self.coef.len());
-        self.basis.features(&z, &mut f);
-        f.iter().zip(&self.coef).map(|(a, b)| a * b).sum()
+        // No allocation (this runs at every control step of every reach
+        // simulation); the terms are summed in feature order, as
+        // `eval_interval` sums their enclosures.
+        let z = |j: usize| (x[self.index[j]] - self.mean[j]) / self.scale[j];
+        let k = self.index.len();
+        let mut acc = 0.0 + self.coef[0];
+        for j in 0..k {
+            acc += z(j) * self.coef[1 + j];
+        }
+        if self.basis == Basis::Quadratic {
+            let mut c = 1 + k;
+            for i in 0..k {
+                for j in i..k {
+                    acc += z(i) * z(j) * self.coef[c];
+                    c += 1;
+                }
+            }
+        }
+        acc
     }
 
     /// A sound enclosure of the values over the box `x` (outward-rounded interval arithmetic).

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::{ContractError, Dataset, Model};
+use super::{io, ContractError, Dataset, Model};
 use crate::geom::{BoxN, Interval};
 
 /// The contract of one observed state variable.
@@ -169,13 +169,6 @@ impl Contract {
             }
         }
         Ok(c)
-    }
-}
-
-fn io(path: &Path, e: impl std::fmt::Display) -> ContractError {
-    ContractError::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
     }
 }
 

@@ -9,7 +9,7 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{ContractError, Environment, Observer};
+use super::{io, ContractError, Environment, Observer};
 use crate::geom::{rng_for, BoxN};
 
 /// The first line of a data file.
@@ -226,13 +226,6 @@ impl Dataset {
             d.push(&row[..a], &row[a..b], &row[b..]);
         }
         Ok(d)
-    }
-}
-
-fn io(path: &Path, e: impl std::fmt::Display) -> ContractError {
-    ContractError::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
     }
 }
 

@@ -62,6 +62,14 @@ pub enum ContractError {
     Observer(#[from] crate::sensors::SensorError),
 }
 
+/// An I/O error about `path`.
+pub(crate) fn io(path: &std::path::Path, e: impl std::fmt::Display) -> ContractError {
+    ContractError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
 impl ContractError {
     pub(crate) fn invalid(field: impl Into<String>, message: impl Into<String>) -> ContractError {
         ContractError::Invalid {

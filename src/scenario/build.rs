@@ -264,7 +264,7 @@ fn expr_agent(a: &AgentFile, i: usize) -> Result<ExprAgent, ScenarioError> {
     }
 }
 
-fn interval_of(v: &Value, field: &str) -> Result<Interval, ScenarioError> {
+pub(crate) fn interval_of(v: &Value, field: &str) -> Result<Interval, ScenarioError> {
     let pair = match v {
         Value::Number(n) => {
             let x = n.as_f64().unwrap_or(f64::NAN);
@@ -288,25 +288,32 @@ fn interval_of(v: &Value, field: &str) -> Result<Interval, ScenarioError> {
 }
 
 fn init_box(a: &AgentFile, i: usize, states: &[String]) -> Result<BoxN, ScenarioError> {
-    for k in a.init.keys() {
-        if !states.contains(k) {
-            return Err(bad(
-                format!("agents[{i}].init.{k}"),
-                format!("unknown state (states: {})", states.join(", ")),
-            ));
-        }
+    state_box(&a.init, states, &format!("agents[{i}].init"))
+}
+
+/// A box over every state from `state: [lo, hi]` or `state: value`; errors name `field.state`.
+pub(crate) fn state_box(
+    map: &serde_json::Map<String, Value>,
+    states: &[String],
+    field: &str,
+) -> Result<BoxN, ScenarioError> {
+    if let Some(k) = map.keys().find(|k| !states.contains(k)) {
+        return Err(bad(
+            format!("{field}.{k}"),
+            format!("unknown state (states: {})", states.join(", ")),
+        ));
     }
     let mut ivs = Vec::with_capacity(states.len());
     for s in states {
-        let v = a.init.get(s).ok_or_else(|| {
+        let v = map.get(s).ok_or_else(|| {
             bad(
-                format!("agents[{i}].init"),
+                field,
                 format!("missing state '{s}' (every state needs a value or [lo, hi])"),
             )
         })?;
-        ivs.push(interval_of(v, &format!("agents[{i}].init.{s}"))?);
+        ivs.push(interval_of(v, &format!("{field}.{s}"))?);
     }
-    BoxN::new(states.to_vec(), ivs).map_err(|e| bad(format!("agents[{i}].init"), e.to_string()))
+    BoxN::new(states.to_vec(), ivs).map_err(|e| bad(field, e.to_string()))
 }
 
 fn sensor(

@@ -8,6 +8,7 @@ use std::sync::Arc;
 use indexmap::IndexMap;
 use serde_json::Value;
 
+use super::build::{interval_of, state_box};
 use super::registry::{ObserverContext, Params, Registry};
 use super::spec::{AgentFile, ContractFile, EnvironmentFile, ScenarioFile, SensorFile};
 use super::ScenarioError;
@@ -92,7 +93,7 @@ impl Perception {
         };
         let region = match (&setup.region, &pool) {
             (Some(r), _) => r.clone(),
-            (None, Some(p)) => hull(&self.state_names, p),
+            (None, Some(p)) => hull(&self.state_names, p.iter().map(Vec::as_slice)),
             (None, None) => {
                 return Err(ContractError::invalid(
                     "contract.region",
@@ -137,10 +138,7 @@ impl Perception {
     fn region_of(&self, data: &Dataset) -> BoxN {
         match self.setup.as_ref().and_then(|s| s.region.clone()) {
             Some(r) => r,
-            None => {
-                let rows: Vec<Vec<f64>> = (0..data.len()).map(|i| data.x(i).to_vec()).collect();
-                hull(&self.state_names, &rows)
-            }
+            None => hull(&self.state_names, (0..data.len()).map(|i| data.x(i))),
         }
     }
 
@@ -196,7 +194,8 @@ impl Perception {
     }
 }
 
-fn hull(names: &[String], rows: &[Vec<f64>]) -> BoxN {
+/// The bounding box of some states (a zero box where there are none).
+fn hull<'a>(names: &[String], rows: impl Iterator<Item = &'a [f64]>) -> BoxN {
     let k = names.len();
     let mut lo = vec![f64::INFINITY; k];
     let mut hi = vec![f64::NEG_INFINITY; k];
@@ -235,16 +234,7 @@ fn environment(e: &EnvironmentFile) -> Result<Environment, ScenarioError> {
     }
     let mut ivs = Vec::new();
     for (k, v) in &e.params {
-        let f = format!("environment.params.{k}");
-        let a = v
-            .as_array()
-            .filter(|a| a.len() == 2)
-            .ok_or_else(|| bad(&f, format!("must be [lo, hi], got {v}")))?;
-        let (lo, hi) = (number(&a[0], &f)?, number(&a[1], &f)?);
-        if lo > hi {
-            return Err(bad(&f, format!("lo {lo} > hi {hi}")));
-        }
-        ivs.push(Interval::raw(lo, hi));
+        ivs.push(interval_of(v, &format!("environment.params.{k}"))?);
     }
     if let Some(k) = e.nominal.keys().find(|k| !e.params.contains_key(*k)) {
         return Err(bad(
@@ -275,34 +265,6 @@ pub(crate) fn contract_err(e: ContractError) -> ScenarioError {
             message: other.to_string(),
         },
     }
-}
-
-fn region(m: &serde_json::Map<String, Value>, names: &[String]) -> Result<BoxN, ScenarioError> {
-    if let Some(k) = m.keys().find(|k| !names.contains(k)) {
-        return Err(bad(
-            format!("contract.region.{k}"),
-            format!("unknown state (states: {})", names.join(", ")),
-        ));
-    }
-    let mut ivs = Vec::new();
-    for n in names {
-        let f = format!("contract.region.{n}");
-        let v = m
-            .get(n)
-            .ok_or_else(|| bad(&f, "missing (the region covers every state)"))?;
-        let iv = match v {
-            Value::Array(a) if a.len() == 2 => {
-                let (lo, hi) = (number(&a[0], &f)?, number(&a[1], &f)?);
-                if lo > hi {
-                    return Err(bad(&f, format!("lo {lo} > hi {hi}")));
-                }
-                Interval::raw(lo, hi)
-            }
-            v => Interval::point(number(v, &f)?),
-        };
-        ivs.push(iv);
-    }
-    BoxN::new(names.to_vec(), ivs).map_err(|e| bad("contract.region", e.to_string()))
 }
 
 fn setup(c: &ContractFile, names: &[String], seed: u64) -> Result<ContractSetup, ScenarioError> {
@@ -352,7 +314,11 @@ fn setup(c: &ContractFile, names: &[String], seed: u64) -> Result<ContractSetup,
         (None, Some(need)) => need,
         (None, None) => return Err(bad("contract.samples", "with epsilon = null (fixed data) the number of samples must be given")),
     };
-    let region = c.region.as_ref().map(|m| region(m, names)).transpose()?;
+    let region = c
+        .region
+        .as_ref()
+        .map(|m| state_box(m, names, "contract.region"))
+        .transpose()?;
     if region.is_none() && c.distribution == Distribution::Uniform {
         return Err(bad(
             "contract.region",

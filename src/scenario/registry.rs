@@ -11,7 +11,6 @@ use serde_json::{Map, Value};
 
 use crate::agents::{Agent, Aircraft, ArchQuadrotor, Course, GlidePath, Quadrotor, VanDerPol};
 use crate::contracts::{Environment, Observer, Synthetic};
-use crate::geom::Interval;
 use crate::hybrid::ScenarioError;
 
 /// The `params` object of one agent, with checked accessors.
@@ -317,11 +316,11 @@ fn synthetic_observer(c: &ObserverContext) -> Result<Arc<dyn Observer>, Scenario
                 .zip(env.bounds.intervals())
                 .map(|(n, iv)| match m.get(n) {
                     None => Ok(*iv),
-                    Some(Value::Array(a)) if a.len() == 2 => match (a[0].as_f64(), a[1].as_f64()) {
-                        (Some(lo), Some(hi)) if lo <= hi => Ok(Interval::raw(lo, hi)),
-                        _ => Err(p.error("fail", format!("'{n}' must be [lo, hi] with lo <= hi"))),
-                    },
-                    Some(v) => Err(p.error("fail", format!("'{n}' must be [lo, hi], got {v}"))),
+                    Some(v) => super::build::interval_of(v, "").map_err(
+                        |ScenarioError::Invalid { message, .. }| {
+                            p.error(&format!("fail.{n}"), message)
+                        },
+                    ),
                 })
                 .collect::<Result<Vec<_>, _>>()?;
             o = o.with_fail_region(Some(
