@@ -484,3 +484,72 @@ fn render_writes_a_view_and_refuses_bad_input() {
         assert!(err.contains(msg), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn the_camera_pipeline_detects_maps_and_writes_training_data() {
+    let d = out_dir("camera");
+    std::fs::create_dir_all(&d).unwrap();
+    let img = d.join("detect.png");
+    let o = versa(&[
+        "render",
+        "scenarios/autoland-camera.json",
+        "--state=-2500,2,94,0.01,-0.05",
+        "--detect",
+        "--out",
+        img.to_str().unwrap(),
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(out.contains("14 confident keypoints"), "{out}");
+    assert!(!out.contains("fallback"), "{out}");
+    // The error map: a CSV row per cell and the heat maps.
+    let map = d.join("map");
+    let o = versa(&[
+        "observer",
+        "map",
+        "scenarios/autoland-camera.json",
+        "--samples",
+        "60",
+        "--cell",
+        "0.5",
+        "--out",
+        map.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let csv = std::fs::read_to_string(map.join("map.csv")).unwrap();
+    // A header, then ambient 2 cells × sun 1 cell.
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    for f in ["good.svg", "error-x.svg", "error-theta.svg"] {
+        let svg = std::fs::read_to_string(map.join(f)).unwrap();
+        assert!(svg.starts_with("<svg"), "{f}");
+    }
+    let o = versa(&["observer", "map", "scenarios/vanderpol.json"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no agent has an 'observer'"));
+    // Training data: the documented files and sizes.
+    let data = d.join("data");
+    let o = versa(&["keypoint-data", "--n", "3", "--out", data.to_str().unwrap()]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let len = |f: &str| std::fs::metadata(data.join(f)).unwrap().len();
+    assert_eq!(len("locator.u8"), 3 * 3 * 120 * 160);
+    assert_eq!(len("crops.u8"), 3 * 3 * 96 * 96);
+    assert_eq!(len("labels.f32"), 3 * 44 * 4);
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("meta.json")).unwrap()).unwrap();
+    assert_eq!(meta["keypoints"].as_array().unwrap().len(), 14);
+}

@@ -2,6 +2,8 @@
 //! plots and its summary.
 
 mod contract;
+mod keypoint_data;
+mod observer;
 mod progress;
 mod render;
 mod summary;
@@ -81,6 +83,9 @@ enum Command {
     /// Learn a perception contract, or check one against data.
     #[command(subcommand)]
     Contract(contract::ContractCommand),
+    /// Examine a scenario's observer (perception) over its environment box.
+    #[command(subcommand)]
+    Observer(observer::ObserverCommand),
     /// Render the AutoLand camera's view of a state under an environment (PNG).
     Render {
         /// A scenario with an aircraft agent.
@@ -97,9 +102,24 @@ enum Command {
         /// Draw the runway keypoints.
         #[arg(long)]
         keypoints: bool,
+        /// Run the perception pipeline on the view: draw its crop and keypoints, print its estimate.
+        #[arg(long)]
+        detect: bool,
         /// A 3 × 3 montage over the environment grid (ambient 0.2, 0.7, 1.2 × sun −0.1, 0.25, 0.6).
         #[arg(long)]
         grid: bool,
+    },
+    /// Render labelled views for training the keypoint networks (see models/README.md).
+    KeypointData {
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Number of views.
+        #[arg(long, default_value_t = 4000)]
+        n: usize,
+        /// Random seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
     },
     /// Plot a result file.
     Plot {
@@ -138,15 +158,24 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             contract::run(cmd)?;
             return Ok(ExitCode::SUCCESS);
         }
+        Command::Observer(cmd) => {
+            observer::run(cmd)?;
+            return Ok(ExitCode::SUCCESS);
+        }
         Command::Render {
             scenario,
             state,
             env,
             out,
             keypoints,
+            detect,
             grid,
         } => {
-            render::run(&scenario, state, env, out, keypoints, grid)?;
+            render::run(&scenario, state, env, out, keypoints, detect, grid)?;
+            return Ok(ExitCode::SUCCESS);
+        }
+        Command::KeypointData { out, n, seed } => {
+            keypoint_data::run(&out, n, seed)?;
             return Ok(ExitCode::SUCCESS);
         }
         Command::Plot { result, x, y, out } => {

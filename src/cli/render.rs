@@ -5,8 +5,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use tiny_skia::{Color, Paint, PathBuilder, Stroke, Transform};
 
+use versa::sensors::camera::keypoint::CROP;
+use versa::sensors::camera::network::{Engine, KeypointNets};
 use versa::sensors::camera::{
-    camera_pose, keypoints, montage, noise_seed, Lighting, PinholeCamera, Renderer, Scene,
+    camera_pose, keypoints, montage, noise_seed, Lighting, PinholeCamera, Renderer, RunwayCamera,
+    Scene,
 };
 
 use super::load;
@@ -35,10 +38,11 @@ pub fn run(
     env: Option<String>,
     out: PathBuf,
     draw_keypoints: bool,
+    detect: bool,
     grid: bool,
 ) -> Result<()> {
-    if grid && (env.is_some() || draw_keypoints) {
-        bail!("--grid renders its own environments, without keypoints: drop --env and --keypoints");
+    if grid && (env.is_some() || draw_keypoints || detect) {
+        bail!("--grid renders its own environments, without keypoints: drop --env, --keypoints and --detect");
     }
     let loaded = load(scenario)?;
     let agent = &loaded.scenario.agents[0];
@@ -130,6 +134,11 @@ pub fn run(
             }
         }
     }
+    let detected = if detect {
+        Some(draw_detection(&mut pix, &x)?)
+    } else {
+        None
+    };
     pix.save_png(&out)
         .with_context(|| format!("cannot write {}", out.display()))?;
     println!(
@@ -146,5 +155,68 @@ pub fn run(
         e[1],
         if draw_keypoints { format!(", {shown} true keypoints drawn") } else { String::new() }
     );
+    if let Some(d) = detected {
+        println!("{d}");
+    }
     Ok(())
+}
+
+/// Run the runway camera (committed networks, tract) on `pix`, draw what it
+/// found (crop: yellow; RANSAC inliers: green; other confident keypoints:
+/// orange), and describe the estimate.
+fn draw_detection(pix: &mut tiny_skia::Pixmap, x: &[f64]) -> Result<String> {
+    let nets = KeypointNets::load(Engine::Tract, None).map_err(|e| anyhow::anyhow!(e.0))?;
+    let cam = RunwayCamera::new(nets, (0..5).collect(), (0..5).collect(), Default::default());
+    let det = cam.detect(pix).map_err(|e| anyhow::anyhow!(e.0))?;
+    let stroke = Stroke {
+        width: 1.5,
+        ..Stroke::default()
+    };
+    let mut paint = Paint {
+        anti_alias: true,
+        ..Paint::default()
+    };
+    paint.set_color(Color::from_rgba8(240, 220, 40, 255));
+    let side = CROP as f32;
+    if let Some(r) =
+        tiny_skia::Rect::from_xywh(det.origin.0 as f32, det.origin.1 as f32, side, side)
+    {
+        pix.stroke_path(
+            &PathBuilder::from_rect(r),
+            &paint,
+            &stroke,
+            Transform::identity(),
+            None,
+        );
+    }
+    for &k in &det.used {
+        let (p, _) = det.keypoints[k];
+        let c = if det.inliers.contains(&k) {
+            (40, 220, 60)
+        } else {
+            (250, 140, 20)
+        };
+        paint.set_color(Color::from_rgba8(c.0, c.1, c.2, 255));
+        let mut pb = PathBuilder::new();
+        let (u, v) = (p.x as f32, p.y as f32);
+        pb.move_to(u - 3.0, v);
+        pb.line_to(u + 3.0, v);
+        pb.move_to(u, v - 3.0);
+        pb.line_to(u, v + 3.0);
+        if let Some(path) = pb.finish() {
+            pix.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+        }
+    }
+    let est = det.estimate;
+    let mut s = format!(
+        "detected: {} confident keypoints, {} inliers; estimate x={:.1} y={:.1} z={:.1} psi={:.4} theta={:.4} (error {:+.1}, {:+.1}, {:+.1}, {:+.4}, {:+.4})",
+        det.used.len(),
+        det.inliers.len(),
+        est[0], est[1], est[2], est[3], est[4],
+        est[0] - x[0], est[1] - x[1], est[2] - x[2], est[3] - x[3], est[4] - x[4]
+    );
+    if let Some(why) = det.fallback {
+        s.push_str(&format!("; fallback returned ({why})"));
+    }
+    Ok(s)
 }

@@ -261,7 +261,8 @@ pub fn sample(
         }
     }
     let no = observed.len();
-    const CHUNK: usize = 512;
+    // Small chunks: a camera observation takes milliseconds, and rayon needs tasks to share.
+    const CHUNK: usize = 32;
     let chunks: Vec<Result<Vec<Row>, ContractError>> = (0..opts.n.div_ceil(CHUNK))
         .into_par_iter()
         .map(|c| {

@@ -11,6 +11,7 @@ mod contract;
 mod dataset;
 mod environment;
 mod learn;
+mod map;
 mod observer;
 pub mod regress;
 mod synthetic;
@@ -22,6 +23,7 @@ pub use environment::Environment;
 pub use learn::{
     hoeffding_epsilon, hoeffding_samples, learn, LearnOptions, ModelSpec, MAX_SAMPLES, SELF,
 };
+pub use map::ErrorMap;
 pub use observer::Observer;
 pub use synthetic::Synthetic;
 

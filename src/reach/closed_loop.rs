@@ -67,7 +67,7 @@ pub struct ModeReach {
 
 impl ModeReacher<'_> {
     fn is_control_step(&self, k: usize, k0: usize) -> bool {
-        (k - k0) % self.period_steps == 0
+        (k - k0).is_multiple_of(self.period_steps)
     }
 
     /// Simulate from `x0` at grid index `k0` to `k_end` with the sensor's point

@@ -7,6 +7,7 @@
 mod build;
 mod perception;
 mod registry;
+mod runway;
 pub mod spec;
 
 pub use build::{method, Loaded};

@@ -40,6 +40,16 @@ impl<'a> Params<'a> {
         }
     }
 
+    /// An error about `name` beside the `params` object (e.g. the observer's
+    /// `observes`), for checks a builder makes on its context.
+    pub fn sibling_error(&self, name: &str, message: impl Into<String>) -> ScenarioError {
+        let parent = self.path.strip_suffix(".params").unwrap_or(&self.path);
+        ScenarioError::Invalid {
+            field: format!("{parent}.{name}"),
+            message: message.into(),
+        }
+    }
+
     fn take(&self, name: &str) -> Option<&'a Value> {
         self.used.borrow_mut().push(name.to_string());
         self.map.get(name)
@@ -179,6 +189,7 @@ impl Registry {
             Ok(Arc::new(q) as Arc<dyn Agent>)
         });
         r.register_observer("synthetic", synthetic_observer);
+        r.register_observer("runway-camera", super::runway::runway_camera);
         r
     }
 

@@ -6,13 +6,22 @@
 //! point, which the glide path reaches at world x = [`touchdown_x`]; scene
 //! coordinates are world coordinates shifted by that much along x.
 
+pub mod dataset;
+pub mod keypoint;
 mod montage;
+pub mod network;
+mod observer;
+#[cfg(feature = "opencv")]
+pub mod opencv_pnp;
+#[cfg(feature = "onnxruntime")]
+mod ort_net;
 mod pinhole;
 pub mod pnp;
 mod render;
 mod scene;
 
 pub use montage::montage;
+pub use observer::{Detection, RunwayCamera, RunwayCameraOptions, ESTIMATED};
 pub use pinhole::{CameraPose, PinholeCamera};
 pub use render::{noise_seed, Lighting, Renderer, SUN_TOP};
 pub use scene::{

@@ -209,8 +209,15 @@ impl Renderer<'_> {
             .unwrap_or(Shader::SolidColor(colour(horizon, 1.0))),
             ..Paint::default()
         };
-        let full = Rect::from_xywh(0.0, 0.0, w as f32, h as f32).expect("a valid rectangle");
-        pix.fill_rect(full, &paint, Transform::identity(), None);
+        // Only the rows above the horizon (y = c_y + f tan θ with no roll), and
+        // a margin for the far ground's edge: the ground covers the rest.
+        let f = pose.forward();
+        let theta = f.z.clamp(-1.0, 1.0).asin();
+        let horizon_row = self.camera.principal().1 + self.camera.focal * theta.tan() + 8.0;
+        let rows = horizon_row.clamp(0.0, h as f64).ceil() as f32;
+        if let Some(sky) = Rect::from_xywh(0.0, 0.0, w as f32, rows) {
+            pix.fill_rect(sky, &paint, Transform::identity(), None);
+        }
         // Far ground to 60 km around the camera, then fields, runway, markings.
         let (cx, cy) = (pose.centre.x, pose.centre.y);
         let r = 60_000.0;
@@ -273,7 +280,13 @@ impl Renderer<'_> {
                 Transform::identity(),
             ) {
                 paint.shader = shader;
-                pix.fill_rect(full, &paint, Transform::identity(), None);
+                // The glow is transparent beyond its radius: fill only its square.
+                let r = 0.45 * w;
+                let (x0, y0) = ((sx as f32 - r).max(0.0), (sy as f32 - r).max(0.0));
+                let (x1, y1) = ((sx as f32 + r).min(w), (sy as f32 + r).min(h));
+                if let Some(glow) = Rect::from_ltrb(x0, y0, x1, y1) {
+                    pix.fill_rect(glow, &paint, Transform::identity(), None);
+                }
             }
         }
         paint.shader = Shader::SolidColor(colour([1.0, 0.97, 0.9], 0.3 * strength));
@@ -281,18 +294,46 @@ impl Renderer<'_> {
     }
 }
 
-/// Uniform ±4/255 noise per pixel and channel, from a hash of `seed`.
+/// Multiplier and increment of the noise's linear congruential generator.
+const LCG: (u64, u64) = (6364136223846793005, 1442695040888963407);
+/// Colour channels drawn per block of the noise loop (8 pixels × RGB).
+const LANES: usize = 24;
+
+/// Uniform ±4/255 noise per pixel and channel, from a hash of `seed`: the
+/// k-th colour channel (alpha skipped) gets the k-th output of an LCG. The
+/// stream is run as 24 interleaved lanes (each jumping 24 steps at a time),
+/// which gives the same numbers without one long dependency chain.
 fn add_noise(pix: &mut Pixmap, seed: u64) {
-    let data = pix.data_mut();
+    let (a, c) = LCG;
+    let mut lanes = [0u64; LANES];
     let mut h = mix(seed, 0x006e_6f69_7365);
-    for px in data.chunks_exact_mut(4) {
-        for c in px.iter_mut().take(3) {
-            h = h
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let n = ((h >> 33) % 9) as i16 - 4;
-            *c = (*c as i16 + n).clamp(0, 255) as u8;
+    for l in lanes.iter_mut() {
+        h = h.wrapping_mul(a).wrapping_add(c);
+        *l = h;
+    }
+    // h ↦ a^24 h + c (a^23 + … + 1): 24 steps at once.
+    let (mut ja, mut jc) = (1u64, 0u64);
+    for _ in 0..LANES {
+        ja = ja.wrapping_mul(a);
+        jc = jc.wrapping_mul(a).wrapping_add(c);
+    }
+    let noise = |h: u64| ((h >> 33) % 9) as i16 - 4;
+    let data = pix.data_mut();
+    let mut blocks = data.chunks_exact_mut(4 * LANES / 3);
+    for block in &mut blocks {
+        for (k, l) in lanes.iter_mut().enumerate() {
+            let b = &mut block[4 * (k / 3) + k % 3];
+            *b = (*b as i16 + noise(*l)).clamp(0, 255) as u8;
+            *l = l.wrapping_mul(ja).wrapping_add(jc);
         }
+    }
+    for (k, b) in blocks
+        .into_remainder()
+        .chunks_exact_mut(4)
+        .flat_map(|px| px.iter_mut().take(3))
+        .enumerate()
+    {
+        *b = (*b as i16 + noise(lanes[k])).clamp(0, 255) as u8;
     }
 }
 

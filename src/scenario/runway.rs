@@ -1,0 +1,118 @@
+//! The `runway-camera` observer kind: the AutoLand camera pipeline.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use serde_json::Value;
+
+use super::registry::ObserverContext;
+use super::ScenarioError;
+use crate::contracts::Observer;
+use crate::sensors::camera::network::{Engine, KeypointNets};
+use crate::sensors::camera::{RunwayCamera, RunwayCameraOptions, ESTIMATED};
+
+/// Build the runway camera from its `params`: `engine` (`tract` or
+/// `onnxruntime`), `models` (a directory with the two ONNX files; default the
+/// committed ones), `min_confidence`, `min_keypoints`, `inlier_px`, `fallback`
+/// ({x, y, z, psi, theta}).
+pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioError> {
+    let p = c.params;
+    if c.state_names.len() < 5 || c.state_names[..5] != ESTIMATED {
+        return Err(p.sibling_error(
+            "kind",
+            "runway-camera needs an aircraft agent (states x, y, z, psi, theta, …)",
+        ));
+    }
+    if c.environment.bounds.dim() != 2 {
+        return Err(ScenarioError::Invalid {
+            field: "environment.params".into(),
+            message: format!(
+                "runway-camera needs a 2-D environment ⟨ambient, sun⟩, got {} parameters",
+                c.environment.bounds.dim()
+            ),
+        });
+    }
+    let picks: Vec<usize> = c
+        .observed
+        .iter()
+        .map(|&i| {
+            ESTIMATED
+                .iter()
+                .position(|n| *n == c.state_names[i])
+                .ok_or_else(|| {
+                    p.sibling_error(
+                        "observes",
+                        format!(
+                            "runway-camera estimates x, y, z, psi, theta, not '{}'",
+                            c.state_names[i]
+                        ),
+                    )
+                })
+        })
+        .collect::<Result<_, _>>()?;
+    let engine = match p.value("engine") {
+        None => Engine::Tract,
+        Some(Value::String(s)) => Engine::parse(s).ok_or_else(|| {
+            p.error(
+                "engine",
+                format!("unknown engine '{s}' (tract, onnxruntime)"),
+            )
+        })?,
+        Some(v) => return Err(p.error("engine", format!("must be a string, got {v}"))),
+    };
+    let models = match p.value("models") {
+        None => None,
+        Some(Value::String(s)) => Some(PathBuf::from(s)),
+        Some(v) => return Err(p.error("models", format!("must be a directory path, got {v}"))),
+    };
+    let mut o = RunwayCameraOptions::default();
+    o.min_confidence = p.f64_or("min_confidence", o.min_confidence)?;
+    if !(0.0..=1.0).contains(&o.min_confidence) {
+        return Err(p.error("min_confidence", "must be in [0, 1]"));
+    }
+    let mk = p.f64_or("min_keypoints", o.min_keypoints as f64)?;
+    if mk.fract() != 0.0 || !(4.0..=14.0).contains(&mk) {
+        return Err(p.error(
+            "min_keypoints",
+            format!("must be a whole number in 4..=14, got {mk}"),
+        ));
+    }
+    o.min_keypoints = mk as usize;
+    o.pnp.inlier_threshold_px = p.f64_or("inlier_px", o.pnp.inlier_threshold_px)?;
+    if o.pnp.inlier_threshold_px <= 0.0 {
+        return Err(p.error("inlier_px", "must be positive"));
+    }
+    match p.value("fallback") {
+        None => {}
+        Some(Value::Object(m)) => {
+            if let Some(k) = m.keys().find(|k| !ESTIMATED.contains(&k.as_str())) {
+                return Err(p.error(
+                    "fallback",
+                    format!("'{k}' is not one of x, y, z, psi, theta"),
+                ));
+            }
+            for (i, n) in ESTIMATED.iter().enumerate() {
+                if let Some(v) = m.get(*n) {
+                    o.fallback[i] = v.as_f64().filter(|v| v.is_finite()).ok_or_else(|| {
+                        p.error("fallback", format!("'{n}' must be a number, got {v}"))
+                    })?;
+                }
+            }
+        }
+        Some(v) => {
+            return Err(p.error(
+                "fallback",
+                format!("must be {{x, y, z, psi, theta}}, got {v}"),
+            ))
+        }
+    }
+    let nets = KeypointNets::load(engine, models.as_deref())
+        .and_then(|n| n.check().map(|_| n))
+        .map_err(|e| p.error(if models.is_some() { "models" } else { "engine" }, e.0))?;
+    Ok(Arc::new(RunwayCamera::new(
+        nets,
+        c.observed.to_vec(),
+        picks,
+        o,
+    )))
+}

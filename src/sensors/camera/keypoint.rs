@@ -1,0 +1,302 @@
+//! The tensors the keypoint networks see and what their outputs mean: the
+//! locator's shrunken full view, the detector's full-resolution crop, and the
+//! decoding of their heatmaps into pixel positions. Training data
+//! (`versa keypoint-data`) and inference share these functions, so the
+//! networks are used exactly as they were trained.
+//!
+//! Pixel coordinates are continuous: pixel (u, v) covers [u, u+1) × [v, v+1),
+//! as in the renderer and the pinhole projection.
+
+use nalgebra::Point2;
+use tiny_skia::Pixmap;
+
+/// The locator sees the full 640 × 480 image shrunk by this factor (box filter).
+pub const LOCATOR_SCALE: usize = 4;
+/// Locator input width (px).
+pub const LOCATOR_W: usize = 160;
+/// Locator input height (px).
+pub const LOCATOR_H: usize = 120;
+/// Locator heatmap stride, in locator input pixels.
+pub const LOCATOR_STRIDE: usize = 4;
+/// Side of the full-resolution crop the detector sees (px).
+pub const CROP: usize = 96;
+/// Detector heatmap stride, in crop pixels.
+pub const DETECTOR_STRIDE: usize = 2;
+/// Number of keypoint heatmaps.
+pub const KEYPOINTS: usize = 14;
+
+/// An image as planar RGB bytes (channel, row, column).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Planar {
+    /// Width (px).
+    pub width: usize,
+    /// Height (px).
+    pub height: usize,
+    /// `3 × height × width` bytes.
+    pub data: Vec<u8>,
+}
+
+impl Planar {
+    /// The network input: bytes scaled to [0, 1].
+    pub fn to_f32(&self) -> Vec<f32> {
+        self.data.iter().map(|&b| b as f32 / 255.0).collect()
+    }
+}
+
+/// The locator's input: the image shrunk by [`LOCATOR_SCALE`], averaging blocks.
+pub fn locator_input(pix: &Pixmap) -> Planar {
+    let (w, h) = (
+        pix.width() as usize / LOCATOR_SCALE,
+        pix.height() as usize / LOCATOR_SCALE,
+    );
+    let src = pix.data();
+    let sw = pix.width() as usize;
+    let n = (LOCATOR_SCALE * LOCATOR_SCALE) as u32;
+    let mut data = vec![0u8; 3 * w * h];
+    for r in 0..h {
+        for c in 0..w {
+            let mut acc = [0u32; 3];
+            for dr in 0..LOCATOR_SCALE {
+                let row = (r * LOCATOR_SCALE + dr) * sw;
+                for dc in 0..LOCATOR_SCALE {
+                    let p = 4 * (row + c * LOCATOR_SCALE + dc);
+                    for (ch, a) in acc.iter_mut().enumerate() {
+                        *a += src[p + ch] as u32;
+                    }
+                }
+            }
+            for (ch, a) in acc.iter().enumerate() {
+                data[ch * w * h + r * w + c] = ((a + n / 2) / n) as u8;
+            }
+        }
+    }
+    Planar {
+        width: w,
+        height: h,
+        data,
+    }
+}
+
+/// The top-left pixel of the [`CROP`]-sized window centred (as nearly as
+/// whole pixels allow) on `centre`.
+pub fn crop_origin(centre: Point2<f64>) -> (i64, i64) {
+    let half = (CROP / 2) as f64;
+    (
+        (centre.x - half).round() as i64,
+        (centre.y - half).round() as i64,
+    )
+}
+
+/// The detector's input: the full-resolution window at `origin`; pixels
+/// outside the image are black.
+pub fn crop(pix: &Pixmap, origin: (i64, i64)) -> Planar {
+    let (w, h) = (pix.width() as i64, pix.height() as i64);
+    let src = pix.data();
+    let plane = CROP * CROP;
+    let mut data = vec![0u8; 3 * plane];
+    for r in 0..CROP {
+        let y = origin.1 + r as i64;
+        if !(0..h).contains(&y) {
+            continue;
+        }
+        for c in 0..CROP {
+            let x = origin.0 + c as i64;
+            if !(0..w).contains(&x) {
+                continue;
+            }
+            let p = 4 * (y * w + x) as usize;
+            for ch in 0..3 {
+                data[ch * plane + r * CROP + c] = src[p + ch];
+            }
+        }
+    }
+    Planar {
+        width: CROP,
+        height: CROP,
+        data,
+    }
+}
+
+/// A peak found in one heatmap: its position in heatmap cells (continuous,
+/// cell (i, j) covering [j, j+1) × [i, i+1)) and its confidence.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Peak {
+    /// Column position (cells).
+    pub x: f64,
+    /// Row position (cells).
+    pub y: f64,
+    /// Share of the heatmap's softmax probability within the window around the peak, in [0, 1].
+    pub confidence: f64,
+}
+
+/// Half-width of the window around the arg-max whose soft-arg-max gives the
+/// sub-cell position.
+const PEAK_WINDOW: i64 = 2;
+
+/// Decode one heatmap of logits (`h` rows × `w` columns, row-major): the
+/// arg-max cell refined by the probability-weighted mean over a 5 × 5 window
+/// around it (spatial softmax).
+pub fn peak(logits: &[f32], w: usize, h: usize) -> Peak {
+    debug_assert_eq!(logits.len(), w * h);
+    let (best, &top) = logits
+        .iter()
+        .enumerate()
+        .fold((0, &f32::NEG_INFINITY), |acc, (i, v)| {
+            if *v > *acc.1 {
+                (i, v)
+            } else {
+                acc
+            }
+        });
+    let top = top as f64;
+    // The hot loop of the decoding: a branch-free exponential (vectorised),
+    // with logits more than 20 below the top counted as 20 below (e^-20 each).
+    let top32 = top as f32;
+    let total: f64 = logits
+        .chunks(64)
+        .map(|c| c.iter().map(|&l| exp_neg(l - top32)).sum::<f32>() as f64)
+        .sum();
+    let (bi, bj) = ((best / w) as i64, (best % w) as i64);
+    let (mut mass, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for i in (bi - PEAK_WINDOW).max(0)..=(bi + PEAK_WINDOW).min(h as i64 - 1) {
+        for j in (bj - PEAK_WINDOW).max(0)..=(bj + PEAK_WINDOW).min(w as i64 - 1) {
+            let p = (logits[i as usize * w + j as usize] as f64 - top).exp();
+            mass += p;
+            sx += p * (j as f64 + 0.5);
+            sy += p * (i as f64 + 0.5);
+        }
+    }
+    Peak {
+        x: sx / mass,
+        y: sy / mass,
+        confidence: if total > 0.0 { mass / total } else { 0.0 },
+    }
+}
+
+/// e^d for d ≤ 0 (d below −20 is taken as −20), to a relative error under
+/// 1e-6: 2^(d log2 e) split into an integer power (exponent bits) and a
+/// polynomial of the fraction.
+fn exp_neg(d: f32) -> f32 {
+    let x = d.clamp(-20.0, 0.0) * std::f32::consts::LOG2_E;
+    let i = x.floor();
+    let f = x - i;
+    // 2^f on [0, 1): the degree-8 Taylor series of e^(f ln 2), by Horner.
+    const C: [f32; 9] = [
+        1.0,
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+        1.0 / 40320.0,
+    ];
+    let t = f * std::f32::consts::LN_2;
+    let p = C.iter().rev().fold(0.0, |acc, c| acc * t + c);
+    p * f32::from_bits(((i as i32 + 127) as u32) << 23)
+}
+
+/// Full-image pixel position of a locator heatmap position (cells).
+pub fn locator_to_image(p: &Peak) -> Point2<f64> {
+    let s = (LOCATOR_SCALE * LOCATOR_STRIDE) as f64;
+    Point2::new(p.x * s, p.y * s)
+}
+
+/// Full-image pixel position of a detector heatmap position (cells) for a crop at `origin`.
+pub fn detector_to_image(p: &Peak, origin: (i64, i64)) -> Point2<f64> {
+    let s = DETECTOR_STRIDE as f64;
+    Point2::new(origin.0 as f64 + p.x * s, origin.1 as f64 + p.y * s)
+}
+
+/// The point the locator is trained to find: the centre of the bounding box of
+/// the projected keypoints in front of the camera, clamped into the image.
+pub fn runway_centre(points: &[Point2<f64>], width: f64, height: f64) -> Option<Point2<f64>> {
+    if points.is_empty() {
+        return None;
+    }
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for p in points {
+        x0 = x0.min(p.x);
+        x1 = x1.max(p.x);
+        y0 = y0.min(p.y);
+        y1 = y1.max(p.y);
+    }
+    Some(Point2::new(
+        (0.5 * (x0 + x1)).clamp(0.0, width),
+        (0.5 * (y0 + y1)).clamp(0.0, height),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Logits of a Gaussian bump at (x, y) cells on a `w` × `h` map.
+    fn bump(x: f64, y: f64, w: usize, h: usize, sharp: f64) -> Vec<f32> {
+        let mut v = Vec::with_capacity(w * h);
+        for i in 0..h {
+            for j in 0..w {
+                let (dx, dy) = (j as f64 + 0.5 - x, i as f64 + 0.5 - y);
+                v.push((-sharp * (dx * dx + dy * dy)) as f32);
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn a_peak_is_found_to_a_fraction_of_a_cell() {
+        for &(x, y) in &[(10.3, 20.8), (24.0, 24.0), (3.7, 40.2)] {
+            let p = peak(&bump(x, y, 48, 48, 0.7), 48, 48);
+            assert!(
+                (p.x - x).abs() < 0.05 && (p.y - y).abs() < 0.05,
+                "{p:?} vs ({x}, {y})"
+            );
+            assert!(
+                p.confidence > 0.95,
+                "a sharp bump is confident: {}",
+                p.confidence
+            );
+        }
+    }
+
+    #[test]
+    fn the_fast_exponential_is_accurate() {
+        for k in 0..=2000 {
+            let d = -20.0 * k as f32 / 2000.0;
+            let (a, b) = (exp_neg(d), d.exp());
+            assert!(((a - b) / b).abs() < 1e-6, "e^{d}: {a} vs {b}");
+        }
+        assert_eq!(exp_neg(-50.0), exp_neg(-20.0));
+    }
+
+    #[test]
+    fn a_flat_heatmap_has_low_confidence() {
+        let p = peak(&vec![0.0; 48 * 48], 48, 48);
+        assert!(p.confidence < 25.0 / (48.0 * 48.0) + 1e-9);
+    }
+
+    #[test]
+    fn crops_pad_outside_the_image_and_the_locator_averages_blocks() {
+        let mut pix = Pixmap::new(640, 480).unwrap();
+        // Column u has red = u / 4 (so 4-px blocks average to whole numbers).
+        for (i, px) in pix.pixels_mut().iter_mut().enumerate() {
+            let red = ((i % 640) / 4) as u8;
+            *px = tiny_skia::ColorU8::from_rgba(red, 7, 0, 255).premultiply();
+        }
+        let l = locator_input(&pix);
+        assert_eq!((l.width, l.height), (LOCATOR_W, LOCATOR_H));
+        assert_eq!(l.data[5], 5, "block 5 averages red 20..24 / 4 = 5");
+        assert_eq!(l.data[LOCATOR_W * LOCATOR_H + 3], 7, "green plane");
+        let c = crop(&pix, (-10, -20));
+        assert_eq!(c.data[0], 0, "outside the image is black");
+        let (r, col) = (30, 50);
+        assert_eq!(c.data[r * CROP + col], ((col as i64 - 10) / 4) as u8);
+        assert_eq!(crop_origin(Point2::new(100.2, 60.7)), (52, 13));
+    }
+}
