@@ -10,7 +10,7 @@ use versa::sensors::camera::keypoint::{crop, crop_origin, locator_input};
 use versa::sensors::camera::network::{Engine, KeypointNets};
 use versa::sensors::camera::{RunwayCamera, RunwayCameraOptions};
 
-/// A state on the reference approach, 2.3 km from the threshold.
+/// A state on the reference approach, 1.8 km before the touchdown point.
 const STATE: [f64; 6] = [-2500.0, 2.0, 94.0, 0.01, -0.05, 10.0];
 const NOMINAL: [f64; 2] = [1.0, 0.0];
 

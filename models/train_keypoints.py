@@ -3,7 +3,7 @@
 them to ONNX.
 
     cargo run --release -- keypoint-data --out data/keypoints --n 6000 --seed 1
-    python3 models/train_keypoints.py data/keypoints --out models
+    python3 models/train_keypoints.py data/keypoints --out models --epochs 14 --locator-epochs 12
 
 Two small fully convolutional networks (see models/README.md):
 

@@ -8,8 +8,8 @@ use tiny_skia::{Color, Paint, PathBuilder, Stroke, Transform};
 use versa::sensors::camera::keypoint::CROP;
 use versa::sensors::camera::network::{Engine, KeypointNets};
 use versa::sensors::camera::{
-    camera_pose, keypoints, montage, noise_seed, Lighting, PinholeCamera, Renderer, RunwayCamera,
-    Scene,
+    camera_pose, keypoints, montage, noise_seed, Detection, Lighting, PinholeCamera, Renderer,
+    RunwayCamera, Scene,
 };
 
 use super::load;
@@ -111,6 +111,12 @@ pub fn run(
         camera,
     }
     .render(&pose, &light, noise_seed(&x, &e));
+    // The pipeline sees the clean view, before anything is drawn on it.
+    let detection = if detect {
+        Some(detect_view(&pix)?)
+    } else {
+        None
+    };
     let mut shown = 0;
     if draw_keypoints {
         let mut paint = Paint::default();
@@ -134,11 +140,7 @@ pub fn run(
             }
         }
     }
-    let detected = if detect {
-        Some(draw_detection(&mut pix, &x)?)
-    } else {
-        None
-    };
+    let detected = detection.map(|d| draw_detection(&mut pix, &d, &x));
     pix.save_png(&out)
         .with_context(|| format!("cannot write {}", out.display()))?;
     println!(
@@ -161,13 +163,17 @@ pub fn run(
     Ok(())
 }
 
-/// Run the runway camera (committed networks, tract) on `pix`, draw what it
-/// found (crop: yellow; RANSAC inliers: green; other confident keypoints:
-/// orange), and describe the estimate.
-fn draw_detection(pix: &mut tiny_skia::Pixmap, x: &[f64]) -> Result<String> {
+/// Run the runway camera on `pix`: the committed networks on tract with the
+/// default settings (not the scenario's observer parameters).
+fn detect_view(pix: &tiny_skia::Pixmap) -> Result<Detection> {
     let nets = KeypointNets::load(Engine::Tract, None).map_err(|e| anyhow::anyhow!(e.0))?;
     let cam = RunwayCamera::new(nets, (0..5).collect(), (0..5).collect(), Default::default());
-    let det = cam.detect(pix).map_err(|e| anyhow::anyhow!(e.0))?;
+    cam.detect(pix).map_err(|e| anyhow::anyhow!(e.0))
+}
+
+/// Draw what the pipeline found (crop: yellow; RANSAC inliers: green; other
+/// confident keypoints: orange) and describe the estimate against the true state `x`.
+fn draw_detection(pix: &mut tiny_skia::Pixmap, det: &Detection, x: &[f64]) -> String {
     let stroke = Stroke {
         width: 1.5,
         ..Stroke::default()
@@ -215,8 +221,8 @@ fn draw_detection(pix: &mut tiny_skia::Pixmap, x: &[f64]) -> Result<String> {
         est[0], est[1], est[2], est[3], est[4],
         est[0] - x[0], est[1] - x[1], est[2] - x[2], est[3] - x[3], est[4] - x[4]
     );
-    if let Some(why) = det.fallback {
+    if let Some(why) = &det.fallback {
         s.push_str(&format!("; fallback returned ({why})"));
     }
-    Ok(s)
+    s
 }

@@ -30,6 +30,11 @@ pub struct ErrorMap {
     pub nominal_cell: usize,
 }
 
+/// Most cells along one environment parameter.
+const MAX_CELLS_PER_AXIS: usize = 200;
+/// Fewest samples in the nominal cell, whose errors are the map's reference.
+const MIN_NOMINAL: usize = 5;
+
 /// Cell edges of `[lo, hi]` split into cells of about `size` (at least one).
 fn edges(lo: f64, hi: f64, size: f64) -> Vec<f64> {
     let n = ((hi - lo) / size).round().max(1.0) as usize;
@@ -72,6 +77,17 @@ impl ErrorMap {
             ));
         }
         let ivs = env.bounds.intervals();
+        for iv in ivs {
+            if iv.width() / cell > MAX_CELLS_PER_AXIS as f64 {
+                return Err(ContractError::invalid(
+                    "cell",
+                    format!(
+                        "{cell} gives more than {MAX_CELLS_PER_AXIS} cells along [{}, {}]",
+                        iv.lo, iv.hi
+                    ),
+                ));
+            }
+        }
         let (ea, eb) = (
             edges(ivs[0].lo, ivs[0].hi, cell),
             edges(ivs[1].lo, ivs[1].hi, cell),
@@ -99,6 +115,16 @@ impl ErrorMap {
             }
         }
         let nominal_cell = bin(&eb, env.nominal[1]) * cols + bin(&ea, env.nominal[0]);
+        let at_nominal = errs.first().map_or(0, |per| per[nominal_cell].len());
+        if at_nominal < MIN_NOMINAL {
+            return Err(ContractError::invalid(
+                "samples",
+                format!(
+                    "{at_nominal} samples fall in the nominal cell, the map's reference needs {MIN_NOMINAL}: \
+                     draw more samples or use larger cells"
+                ),
+            ));
+        }
         let nominal_p90: Vec<f64> = errs
             .iter()
             .map(|per| quantile(&mut per[nominal_cell].clone(), 0.9))
@@ -203,5 +229,13 @@ mod tests {
         assert_eq!(m.good, vec![1.0, 1.0, 1.0, 0.0]);
         assert_eq!(m.to_csv().lines().count(), 5);
         assert!(ErrorMap::new(&d, &env, 0.0).is_err());
+        assert!(
+            ErrorMap::new(&d, &env, 1e-6).is_err(),
+            "a million cells per axis"
+        );
+        assert!(
+            ErrorMap::new(&d, &env, 0.04).is_err(),
+            "one sample in the nominal cell"
+        );
     }
 }

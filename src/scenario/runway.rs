@@ -23,12 +23,12 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
             "runway-camera needs an aircraft agent (states x, y, z, psi, theta, …)",
         ));
     }
-    if c.environment.bounds.dim() != 2 {
+    if c.environment.names() != ["ambient", "sun"] {
         return Err(ScenarioError::Invalid {
             field: "environment.params".into(),
             message: format!(
-                "runway-camera needs a 2-D environment ⟨ambient, sun⟩, got {} parameters",
-                c.environment.bounds.dim()
+                "runway-camera needs the environment ⟨ambient, sun⟩ in that order, got ⟨{}⟩",
+                c.environment.names().join(", ")
             ),
         });
     }
@@ -68,7 +68,10 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
     let mut o = RunwayCameraOptions::default();
     o.min_confidence = p.f64_or("min_confidence", o.min_confidence)?;
     if !(0.0..=1.0).contains(&o.min_confidence) {
-        return Err(p.error("min_confidence", "must be in [0, 1]"));
+        return Err(p.error(
+            "min_confidence",
+            format!("must be in [0, 1], got {}", o.min_confidence),
+        ));
     }
     let mk = p.f64_or("min_keypoints", o.min_keypoints as f64)?;
     if mk.fract() != 0.0 || !(4.0..=14.0).contains(&mk) {
@@ -94,7 +97,10 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
             for (i, n) in ESTIMATED.iter().enumerate() {
                 if let Some(v) = m.get(*n) {
                     o.fallback[i] = v.as_f64().filter(|v| v.is_finite()).ok_or_else(|| {
-                        p.error("fallback", format!("'{n}' must be a number, got {v}"))
+                        p.error(
+                            &format!("fallback.{n}"),
+                            format!("must be a number, got {v}"),
+                        )
                     })?;
                 }
             }
@@ -105,6 +111,16 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
                 format!("must be {{x, y, z, psi, theta}}, got {v}"),
             ))
         }
+    }
+    if o.fallback[2] <= 0.0 {
+        return Err(p.error(
+            "fallback.z",
+            format!("must be above the ground, got {}", o.fallback[2]),
+        ));
+    }
+    // Engine trouble (no ONNX Runtime) is the engine's; unreadable or wrong files the models'.
+    if models.is_some() {
+        KeypointNets::load(engine, None).map_err(|e| p.error("engine", e.0))?;
     }
     let nets = KeypointNets::load(engine, models.as_deref())
         .and_then(|n| n.check().map(|_| n))

@@ -24,7 +24,7 @@ pub struct Distribution {
 }
 
 impl Default for Distribution {
-    /// The AutoLand approach, 1.0 to 2.4 km before the threshold, with the
+    /// The AutoLand approach, 1.0 to 2.4 km before the touchdown point, with the
     /// typical part of the environment: ambient [0.5, 1.2], sun [−0.1, 0.3].
     fn default() -> Distribution {
         Distribution {

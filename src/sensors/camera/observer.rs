@@ -113,12 +113,40 @@ impl RunwayCamera {
 
     /// Run the networks and PnP on an image.
     pub fn detect(&self, pix: &Pixmap) -> Result<Detection, NetError> {
+        if (pix.width(), pix.height()) != (self.camera.width, self.camera.height) {
+            return Err(NetError(format!(
+                "the pipeline takes {} × {} images, got {} × {}",
+                self.camera.width,
+                self.camera.height,
+                pix.width(),
+                pix.height()
+            )));
+        }
+        let size = |what: &str, got: usize, want: usize| {
+            if got == want {
+                Ok(())
+            } else {
+                Err(NetError(format!(
+                    "the {what} network gave {got} values, want {want}"
+                )))
+            }
+        };
         let loc = self.nets.locator.run(&locator_input(pix).to_f32())?;
+        size("locator", loc.len(), LOCATOR_MAP.0 * LOCATOR_MAP.1)?;
         let lp = peak(&loc, LOCATOR_MAP.1, LOCATOR_MAP.0);
-        let centre = locator_to_image(&lp);
+        let finite = lp.x.is_finite() && lp.y.is_finite();
+        let centre = if finite {
+            locator_to_image(&lp)
+        } else {
+            Point2::new(
+                self.camera.width as f64 / 2.0,
+                self.camera.height as f64 / 2.0,
+            )
+        };
         let origin = crop_origin(centre);
         let maps = self.nets.detector.run(&crop(pix, origin).to_f32())?;
         let cells = DETECTOR_MAP * DETECTOR_MAP;
+        size("keypoint", maps.len(), KEYPOINTS * cells)?;
         let mut found = [(Point2::origin(), 0.0); KEYPOINTS];
         for (k, f) in found.iter_mut().enumerate() {
             let p: Peak = peak(
@@ -126,7 +154,9 @@ impl RunwayCamera {
                 DETECTOR_MAP,
                 DETECTOR_MAP,
             );
-            *f = (detector_to_image(&p, origin), p.confidence);
+            let q = detector_to_image(&p, origin);
+            let ok = q.x.is_finite() && q.y.is_finite() && p.confidence.is_finite();
+            *f = (q, if ok { p.confidence } else { 0.0 });
         }
         let used: Vec<usize> = (0..KEYPOINTS)
             .filter(|&k| found[k].1 >= self.options.min_confidence)
@@ -140,7 +170,11 @@ impl RunwayCamera {
             estimate: self.options.fallback,
             fallback: None,
         };
-        self.solve(&mut det);
+        if finite {
+            self.solve(&mut det);
+        } else {
+            det.fallback = Some("the locator's heatmap is not finite".into());
+        }
         Ok(det)
     }
 

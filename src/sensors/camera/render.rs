@@ -209,18 +209,21 @@ impl Renderer<'_> {
             .unwrap_or(Shader::SolidColor(colour(horizon, 1.0))),
             ..Paint::default()
         };
-        // Only the rows above the horizon (y = c_y + f tan θ with no roll), and
-        // a margin for the far ground's edge: the ground covers the rest.
+        // Only the rows above the horizon (y = c_y + f tan θ with no roll),
+        // down to past the far ground's edge (at most z / 60 km below the
+        // horizon): the ground covers the rest.
         let f = pose.forward();
         let theta = f.z.clamp(-1.0, 1.0).asin();
-        let horizon_row = self.camera.principal().1 + self.camera.focal * theta.tan() + 8.0;
+        let edge = pose.centre.z.abs() / FAR_GROUND_M / theta.cos().powi(2);
+        let horizon_row =
+            self.camera.principal().1 + self.camera.focal * (theta.tan() + edge) + 8.0;
         let rows = horizon_row.clamp(0.0, h as f64).ceil() as f32;
         if let Some(sky) = Rect::from_xywh(0.0, 0.0, w as f32, rows) {
             pix.fill_rect(sky, &paint, Transform::identity(), None);
         }
         // Far ground to 60 km around the camera, then fields, runway, markings.
         let (cx, cy) = (pose.centre.x, pose.centre.y);
-        let r = 60_000.0;
+        let r = FAR_GROUND_M;
         let far = Quad::rect(cx - r, cx + r, cy - r, cy + r, self.scene.far_ground);
         self.fill_far(&mut pix, pose, &far, light);
         for q in self
@@ -293,6 +296,9 @@ impl Renderer<'_> {
         pix.fill_rect(full, &paint, Transform::identity(), None);
     }
 }
+
+/// Half-side of the far-ground square around the camera (m).
+const FAR_GROUND_M: f64 = 60_000.0;
 
 /// Multiplier and increment of the noise's linear congruential generator.
 const LCG: (u64, u64) = (6364136223846793005, 1442695040888963407);
