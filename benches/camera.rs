@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use versa::contracts::Observer;
 use versa::sensors::camera::keypoint::{crop, crop_origin, locator_input};
 use versa::sensors::camera::network::{Engine, KeypointNets};
-use versa::sensors::camera::{RunwayCamera, RunwayCameraOptions};
+use versa::sensors::camera::RunwayCamera;
 
 /// A state on the reference approach, 1.8 km before the touchdown point.
 const STATE: [f64; 6] = [-2500.0, 2.0, 94.0, 0.01, -0.05, 10.0];
@@ -16,12 +16,7 @@ const NOMINAL: [f64; 2] = [1.0, 0.0];
 
 fn camera() -> RunwayCamera {
     let nets = KeypointNets::load(Engine::Tract, None).expect("committed networks load");
-    RunwayCamera::new(
-        nets,
-        (0..5).collect(),
-        (0..5).collect(),
-        RunwayCameraOptions::default(),
-    )
+    RunwayCamera::with_defaults(nets)
 }
 
 fn bench(c: &mut Criterion) {

@@ -9,12 +9,7 @@ use versa::sensors::camera::{RunwayCamera, RunwayCameraOptions};
 fn camera() -> RunwayCamera {
     let nets = KeypointNets::load(Engine::Tract, None).expect("the committed networks load");
     nets.check().expect("output shapes");
-    RunwayCamera::new(
-        nets,
-        (0..5).collect(),
-        (0..5).collect(),
-        RunwayCameraOptions::default(),
-    )
+    RunwayCamera::with_defaults(nets)
 }
 
 /// The reference approach state at world x (3° glide path from (−3000, 0, 120)).

@@ -5,19 +5,14 @@
 
 use versa::sensors::camera::network::{Engine, KeypointNets};
 #[cfg(any(feature = "onnxruntime", feature = "opencv"))]
-use versa::sensors::camera::{RunwayCamera, RunwayCameraOptions};
+use versa::sensors::camera::RunwayCamera;
 
 /// Rendered inputs of both networks at a few states and environments.
 #[cfg(feature = "onnxruntime")]
 fn inputs() -> Vec<(Vec<f32>, Vec<f32>)> {
     use versa::sensors::camera::keypoint::{crop, crop_origin, locator_input};
     let nets = KeypointNets::load(Engine::Tract, None).unwrap();
-    let cam = RunwayCamera::new(
-        nets,
-        (0..5).collect(),
-        (0..5).collect(),
-        RunwayCameraOptions::default(),
-    );
+    let cam = RunwayCamera::with_defaults(nets);
     [
         ([-2500.0, 2.0, 94.0, 0.01, -0.05], [1.0, 0.0]),
         ([-2000.0, -6.0, 70.0, -0.08, -0.03], [0.3, 0.5]),
@@ -71,12 +66,7 @@ fn the_observer_gives_the_same_pose_on_either_engine() {
     use versa::contracts::Observer;
     let make = |engine| {
         let nets = KeypointNets::load(engine, None).unwrap();
-        RunwayCamera::new(
-            nets,
-            (0..5).collect(),
-            (0..5).collect(),
-            RunwayCameraOptions::default(),
-        )
+        RunwayCamera::with_defaults(nets)
     };
     let (t, o) = (make(Engine::Tract), make(Engine::OnnxRuntime));
     for x in [
@@ -105,12 +95,7 @@ fn opencv_and_the_own_pnp_agree_on_detected_keypoints() {
     use versa::sensors::camera::pnp::{solve_pnp_ransac, PnpOptions};
     use versa::sensors::camera::{intrinsics, keypoints, PinholeCamera};
     let nets = KeypointNets::load(Engine::Tract, None).unwrap();
-    let cam = RunwayCamera::new(
-        nets,
-        (0..5).collect(),
-        (0..5).collect(),
-        RunwayCameraOptions::default(),
-    );
+    let cam = RunwayCamera::with_defaults(nets);
     let k = intrinsics(&PinholeCamera::default());
     let kps = keypoints();
     let mut compared = 0;

@@ -167,7 +167,7 @@ pub fn run(
 /// default settings (not the scenario's observer parameters).
 fn detect_view(pix: &tiny_skia::Pixmap) -> Result<Detection> {
     let nets = KeypointNets::load(Engine::Tract, None).map_err(|e| anyhow::anyhow!(e.0))?;
-    let cam = RunwayCamera::new(nets, (0..5).collect(), (0..5).collect(), Default::default());
+    let cam = RunwayCamera::with_defaults(nets);
     cam.detect(pix).map_err(|e| anyhow::anyhow!(e.0))
 }
 

@@ -98,6 +98,16 @@ impl RunwayCamera {
         }
     }
 
+    /// The observer estimating all of ⟨x, y, z, ψ, θ⟩ (agent states 0–4) with the default settings.
+    pub fn with_defaults(nets: KeypointNets) -> RunwayCamera {
+        RunwayCamera::new(
+            nets,
+            (0..5).collect(),
+            (0..5).collect(),
+            RunwayCameraOptions::default(),
+        )
+    }
+
     /// The rendered view of state `x` under environment ⟨ambient, sun⟩ `e`.
     pub fn view(&self, x: &[f64], e: &[f64]) -> Pixmap {
         let light = Lighting {
