@@ -553,3 +553,80 @@ fn the_camera_pipeline_detects_maps_and_writes_training_data() {
         serde_json::from_str(&std::fs::read_to_string(data.join("meta.json")).unwrap()).unwrap();
     assert_eq!(meta["keypoints"].as_array().unwrap().len(), 14);
 }
+
+#[test]
+fn darepc_writes_its_result_caches_its_data_and_refuses_a_scenario_without_observer() {
+    let d = out_dir("darepc");
+    let args = [
+        "darepc",
+        "scenarios/autoland-synthetic-darepc.json",
+        "--out",
+        d.to_str().unwrap(),
+        "--samples",
+        "8000",
+        "--runs-inside",
+        "3",
+        "--runs-outside",
+        "2",
+    ];
+    let o = versa(&args);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(stdout.contains("verdict: safe"), "{stdout}");
+    assert!(
+        stdout.contains("3 runs from X0 under Ẽ: 3 satisfy R"),
+        "{stdout}"
+    );
+    for f in [
+        "result.json",
+        "contract.json",
+        "environment.svg",
+        "data.csv",
+        "data.json",
+        "tubes-plane_x-plane_z.svg",
+        "tubes-t-plane_y.svg",
+    ] {
+        assert!(d.join(f).exists(), "{f}");
+    }
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("result.json")).unwrap()).unwrap();
+    assert_eq!(r["result"]["verdict"], "safe");
+    assert_eq!(r["result"]["guarantee"]["kind"], "probabilistic");
+    assert_eq!(r["timing"]["data_cached"], false);
+    let kept = r["result"]["environment"]["kept"].as_u64().unwrap();
+    assert!(kept > 0 && kept < 70, "{kept} cells kept");
+    assert!(versa::contracts::Contract::load(&d.join("contract.json")).is_ok());
+    // A second run reuses the samples and gives the same contract.
+    let o = versa(&args);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("from the cache"));
+    let r2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("result.json")).unwrap()).unwrap();
+    assert_eq!(r["result"]["contract"], r2["result"]["contract"]);
+    // Bad input: no observer, a zero sample count.
+    let o = versa(&[
+        "darepc",
+        "scenarios/vanderpol.json",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("DaRePC needs an agent with an 'observer'"),
+        "{err}"
+    );
+    let o = versa(&[
+        "darepc",
+        "scenarios/autoland-synthetic-darepc.json",
+        "--samples",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--samples must be at least 1"));
+}

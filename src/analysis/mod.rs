@@ -1,10 +1,12 @@
 //! Analyses: each a function from a scenario (and options) to a typed,
 //! serialisable result.
 
+pub mod darepc;
 pub mod falsify;
 pub mod simulate;
 pub mod verify;
 
+pub use darepc::{darepc, DarepcOptions, DarepcResult};
 pub use falsify::{falsify, FalsifyOptions, FalsifyResult};
 pub use simulate::{simulate, SimulateOptions, SimulateResult};
 pub use verify::{verify, Counterexample, Partition, VerifyOptions, VerifyResult, VerifyStats};

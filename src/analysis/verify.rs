@@ -303,7 +303,7 @@ pub fn verify(scn: &Scenario, opts: &VerifyOptions) -> Result<VerifyResult, Reac
     })
 }
 
-fn dryvr_guarantee(leaves: &[Partition], d: &DryvrOptions, tubes: usize) -> Guarantee {
+pub(crate) fn dryvr_guarantee(leaves: &[Partition], d: &DryvrOptions, tubes: usize) -> Guarantee {
     let samples = leaves
         .iter()
         .filter_map(|p| p.tree.as_ref().map(|t| t.samples))
@@ -346,7 +346,7 @@ fn dryvr_guarantee(leaves: &[Partition], d: &DryvrOptions, tubes: usize) -> Guar
 }
 
 /// The (agent, dimension) of widest normalised extent, if any has width.
-fn widest(init: &[BoxN], scale: &[Vec<f64>]) -> Option<(usize, usize)> {
+pub(crate) fn widest(init: &[BoxN], scale: &[Vec<f64>]) -> Option<(usize, usize)> {
     let mut best = None;
     let mut best_w = 0.0;
     for (a, b) in init.iter().enumerate() {
@@ -365,7 +365,7 @@ fn widest(init: &[BoxN], scale: &[Vec<f64>]) -> Option<(usize, usize)> {
     best
 }
 
-fn path_id(path: &str) -> u64 {
+pub(crate) fn path_id(path: &str) -> u64 {
     path.bytes().fold(1u64, |h, b| {
         h.wrapping_mul(3).wrapping_add((b - b'0') as u64 + 1)
     })

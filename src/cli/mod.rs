@@ -2,6 +2,7 @@
 //! plots and its summary.
 
 mod contract;
+mod darepc;
 mod keypoint_data;
 mod observer;
 mod progress;
@@ -80,6 +81,33 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// DaRePC: refine the environment set and the perception contract until
+    /// the requirement is proved, or a counterexample is found; then validate with simulations.
+    Darepc {
+        #[command(flatten)]
+        common: Common,
+        /// A data file (`versa contract learn`'s CSV format) to use instead of sampling.
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Samples over E0 (default: the scenario's `darepc.samples`, else its contract's).
+        #[arg(long)]
+        samples: Option<usize>,
+        /// Validation runs under environments of Ẽ (default: the scenario's, 30).
+        #[arg(long)]
+        runs_inside: Option<usize>,
+        /// Validation runs under E0 \ Ẽ (default: the scenario's, 10).
+        #[arg(long)]
+        runs_outside: Option<usize>,
+        /// Sample again even when the cached data matches.
+        #[arg(long)]
+        resample: bool,
+        /// Instead of DaRePC, the convergence study: the contracts after these ShrinkEnv counts (e.g. `0,3,6`).
+        #[arg(long, value_delimiter = ',')]
+        convergence: Option<Vec<usize>>,
+        /// The contract's pr (default: the scenario's).
+        #[arg(long)]
+        pr: Option<f64>,
+    },
     /// Learn a perception contract, or check one against data.
     #[command(subcommand)]
     Contract(contract::ContractCommand),
@@ -154,6 +182,26 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             summary::check(&scenario, &loaded);
             return Ok(ExitCode::SUCCESS);
         }
+        Command::Darepc {
+            common,
+            data,
+            samples,
+            runs_inside,
+            runs_outside,
+            resample,
+            convergence,
+            pr,
+        } => darepc::run(darepc::Flags {
+            convergence,
+            pr,
+            scenario: common.scenario,
+            out: common.out,
+            data,
+            samples,
+            inside: runs_inside,
+            outside: runs_outside,
+            resample,
+        })?,
         Command::Contract(cmd) => {
             contract::run(cmd)?;
             return Ok(ExitCode::SUCCESS);

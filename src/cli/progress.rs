@@ -37,3 +37,28 @@ pub fn count<T>(what: &str, total: u64, f: impl FnOnce(&(dyn Fn(u64) + Sync)) ->
     pb.finish_and_clear();
     out
 }
+
+/// Run `f` with a spinner labelled `what` whose callbacks print a line per
+/// step above it and count `total` samples in its message.
+pub fn steps<T>(
+    what: &str,
+    total: u64,
+    f: impl FnOnce(&(dyn Fn(&str) + Sync), &(dyn Fn(u64) + Sync)) -> T,
+) -> T {
+    if !std::io::stderr().is_terminal() {
+        return f(&|_| {}, &|_| {});
+    }
+    let pb = ProgressBar::new(total);
+    pb.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {msg} {elapsed} [{bar:20}] {pos}/{len} validation samples",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    pb.enable_steady_tick(Duration::from_millis(100));
+    let out = f(&|line| pb.println(format!("  {line}")), &|n| pb.inc(n));
+    pb.finish_and_clear();
+    out
+}

@@ -30,7 +30,8 @@ pub fn check(path: &Path, l: &Loaded) {
     println!("  requirement: {} item(s)", s.requirement.items.len());
 }
 
-fn guarantee(g: &Guarantee) -> String {
+/// A guarantee in one line.
+pub(crate) fn guarantee(g: &Guarantee) -> String {
     match g {
         Guarantee::Sound { basis } => format!("sound: {basis}"),
         Guarantee::Probabilistic {

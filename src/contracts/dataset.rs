@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{io, ContractError, Environment, Observer};
-use crate::geom::{rng_for, BoxN};
+use crate::geom::{rng_for, BoxN, Rng};
 
 /// The first line of a data file.
 const MAGIC: &str = "# versa dataset v1";
@@ -241,6 +241,25 @@ pub fn sample(
     opts: &SampleOptions,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Dataset, ContractError> {
+    sample_with(
+        observer,
+        state_names,
+        env.names(),
+        &|rng| env.sample(rng),
+        opts,
+        progress,
+    )
+}
+
+/// [`sample`] with environments drawn by `draw_env` (e.g. uniform over a union of cells).
+pub fn sample_with(
+    observer: &dyn Observer,
+    state_names: &[String],
+    env_names: &[String],
+    draw_env: &(dyn Fn(&mut Rng) -> Vec<f64> + Sync),
+    opts: &SampleOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Dataset, ContractError> {
     let observed: Vec<String> = observer
         .observed()
         .iter()
@@ -273,7 +292,7 @@ pub fn sample(
                     Some(p) => p[rand::Rng::random_range(&mut rng, 0..p.len())].clone(),
                     None => opts.region.sample_uniform(&mut rng),
                 };
-                let e = env.sample(&mut rng);
+                let e = draw_env(&mut rng);
                 let mut y = vec![0.0; no];
                 observer.estimate(&x, &e, &mut y)?;
                 out.push((x, e, y));
@@ -282,7 +301,7 @@ pub fn sample(
             Ok(out)
         })
         .collect();
-    let mut d = Dataset::empty(state_names.to_vec(), env.names().to_vec(), observed);
+    let mut d = Dataset::empty(state_names.to_vec(), env_names.to_vec(), observed);
     for c in chunks {
         for (x, e, y) in c? {
             d.push(&x, &e, &y);

@@ -79,6 +79,11 @@ pub fn hoeffding_samples(epsilon: f64, delta: f64) -> usize {
 /// The most samples LearnContract accepts to draw (10^8).
 pub const MAX_SAMPLES: usize = 100_000_000;
 
+/// The confidence 1 − δ in per cent, to 0.1 % (99.9 for δ = 0.001, 99 for δ = 0.01).
+pub fn confidence_percent(delta: f64) -> f64 {
+    (1000.0 * (1.0 - delta)).round() / 10.0
+}
+
 /// The ε that `n` samples give at confidence 1 − δ: sqrt(ln(1/δ) / (2n)).
 pub fn hoeffding_epsilon(n: usize, delta: f64) -> f64 {
     ((1.0 / delta).ln() / (2.0 * n as f64)).sqrt()

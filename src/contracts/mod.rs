@@ -18,10 +18,11 @@ mod synthetic;
 
 pub use basis::{Basis, Model};
 pub use contract::{Conformance, Contract, DimContract};
-pub use dataset::{sample, Dataset, Distribution, SampleOptions};
+pub use dataset::{sample, sample_with, Dataset, Distribution, SampleOptions};
 pub use environment::Environment;
 pub use learn::{
-    hoeffding_epsilon, hoeffding_samples, learn, LearnOptions, ModelSpec, MAX_SAMPLES, SELF,
+    confidence_percent, hoeffding_epsilon, hoeffding_samples, learn, LearnOptions, ModelSpec,
+    MAX_SAMPLES, SELF,
 };
 pub use map::ErrorMap;
 pub use observer::Observer;

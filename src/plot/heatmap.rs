@@ -36,6 +36,33 @@ pub enum MapValue {
     Median(usize),
 }
 
+/// A heat map over two environment parameters, ready to draw.
+pub(crate) struct Grid<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// Axis names (columns, rows).
+    pub names: [&'a str; 2],
+    /// Column edges (first parameter).
+    pub edges_a: &'a [f64],
+    /// Row edges (second parameter).
+    pub edges_b: &'a [f64],
+    /// One value per cell, row-major with row = second parameter: `None`
+    /// leaves the cell blank, NaN greys it (no data).
+    pub values: Vec<Option<f64>>,
+    /// Value → position on the colour scale [0, 1].
+    pub scale: &'a dyn Fn(f64) -> f64,
+    /// Value → its label in the cell.
+    pub text: &'a dyn Fn(f64) -> String,
+    /// Labels of the colour bar's ends.
+    pub bar: (String, String),
+    /// Line under the chart.
+    pub footer: String,
+    /// The nominal cell (outlined red).
+    pub nominal: usize,
+    /// Cells outlined in yellow, with their legend label.
+    pub highlight: (Vec<usize>, &'a str),
+}
+
 /// Render one layer of `map` as an SVG string.
 pub fn error_map_svg(map: &ErrorMap, value: MapValue, title: &str) -> Result<String, PlotError> {
     let vals: Vec<f64> = match value {
@@ -67,8 +94,49 @@ pub fn error_map_svg(map: &ErrorMap, value: MapValue, title: &str) -> Result<Str
             )
         }
     };
-    let (a0, a1) = (map.edges_a[0], *map.edges_a.last().expect("edges"));
-    let (b0, b1) = (map.edges_b[0], *map.edges_b.last().expect("edges"));
+    let bar = match value {
+        MapValue::Good => ("0%".to_string(), "100%".to_string()),
+        MapValue::Median(_) => {
+            let lo = finite
+                .iter()
+                .copied()
+                .filter(|v| *v > 0.0)
+                .fold(f64::INFINITY, f64::min);
+            let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            (short(lo), short(hi))
+        }
+    };
+    let text = |v: f64| match value {
+        MapValue::Good => format!("{:.0}%", 100.0 * v),
+        MapValue::Median(_) => short(v),
+    };
+    draw_grid(&Grid {
+        title,
+        names: [map.env_names[0].as_str(), map.env_names[1].as_str()],
+        edges_a: &map.edges_a,
+        edges_b: &map.edges_b,
+        values: vals.into_iter().map(Some).collect(),
+        scale: &scale,
+        text: &text,
+        bar,
+        footer: label,
+        nominal: map.nominal_cell,
+        highlight: (Vec::new(), ""),
+    })
+}
+
+/// Draw a [`Grid`] as an SVG string.
+pub(crate) fn draw_grid(g: &Grid) -> Result<String, PlotError> {
+    let (a0, a1) = (g.edges_a[0], *g.edges_a.last().expect("edges"));
+    let (b0, b1) = (g.edges_b[0], *g.edges_b.last().expect("edges"));
+    let cols = g.edges_a.len() - 1;
+    let cell = |i: usize| {
+        let (r, c) = (i / cols, i % cols);
+        [
+            (g.edges_a[c], g.edges_b[r]),
+            (g.edges_a[c + 1], g.edges_b[r + 1]),
+        ]
+    };
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (820, 590)).into_drawing_area();
@@ -76,7 +144,7 @@ pub fn error_map_svg(map: &ErrorMap, value: MapValue, title: &str) -> Result<Str
         let (upper, footer) = root.split_vertically(560);
         let (main, bar) = upper.split_horizontally(720);
         let mut chart = ChartBuilder::on(&main)
-            .caption(title, (FONT, 19.0).into_font().color(&INK))
+            .caption(g.title, (FONT, 19.0).into_font().color(&INK))
             .margin(12)
             .x_label_area_size(46)
             .y_label_area_size(64)
@@ -86,43 +154,47 @@ pub fn error_map_svg(map: &ErrorMap, value: MapValue, title: &str) -> Result<Str
         chart
             .configure_mesh()
             .disable_mesh()
-            .x_desc(map.env_names[0].as_str())
-            .y_desc(map.env_names[1].as_str())
+            .x_desc(g.names[0])
+            .y_desc(g.names[1])
             .label_style((FONT, 15.0))
             .axis_desc_style((FONT, 17.0))
             .draw()
             .map_err(err)
             .map_err(PlotError::Draw)?;
-        let cols = map.cols();
-        for (i, v) in vals.iter().enumerate() {
-            let (r, c) = (i / cols, i % cols);
-            let (x0, x1) = (map.edges_a[c], map.edges_a[c + 1]);
-            let (y0, y1) = (map.edges_b[r], map.edges_b[r + 1]);
+        let small = cols > 12;
+        for (i, v) in g.values.iter().enumerate() {
+            let Some(v) = *v else {
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        cell(i),
+                        RGBColor(0xee, 0xee, 0xee).stroke_width(1),
+                    )))
+                    .map_err(err)
+                    .map_err(PlotError::Draw)?;
+                continue;
+            };
             let fill = if v.is_finite() {
-                colour(scale(*v)).filled()
+                colour((g.scale)(v)).filled()
             } else {
                 RGBColor(0xdd, 0xdd, 0xdd).filled()
             };
+            let [(x0, y0), (x1, y1)] = cell(i);
             chart
-                .draw_series(std::iter::once(Rectangle::new([(x0, y0), (x1, y1)], fill)))
+                .draw_series(std::iter::once(Rectangle::new(cell(i), fill)))
                 .map_err(err)
                 .map_err(PlotError::Draw)?;
             if v.is_finite() {
-                let t = scale(*v);
+                let t = (g.scale)(v);
                 let ink = if t > 0.6 { BLACK } else { WHITE };
-                let text = match value {
-                    MapValue::Good => format!("{:.0}%", 100.0 * v),
-                    MapValue::Median(_) => short(*v),
-                };
-                let style = TextStyle::from((FONT, 12.0).into_font()).color(&ink).pos(
-                    plotters::style::text_anchor::Pos::new(
+                let style = TextStyle::from((FONT, if small { 9.0 } else { 12.0 }).into_font())
+                    .color(&ink)
+                    .pos(plotters::style::text_anchor::Pos::new(
                         plotters::style::text_anchor::HPos::Center,
                         plotters::style::text_anchor::VPos::Center,
-                    ),
-                );
+                    ));
                 chart
                     .draw_series(std::iter::once(Text::new(
-                        text,
+                        (g.text)(v),
                         (0.5 * (x0 + x1), 0.5 * (y0 + y1)),
                         style,
                     )))
@@ -130,14 +202,25 @@ pub fn error_map_svg(map: &ErrorMap, value: MapValue, title: &str) -> Result<Str
                     .map_err(PlotError::Draw)?;
             }
         }
-        let n = map.nominal_cell;
-        let (r, c) = (n / cols, n % cols);
+        if !g.highlight.0.is_empty() {
+            let gold = RGBColor(0xf0, 0xb4, 0x00);
+            chart
+                .draw_series(
+                    g.highlight
+                        .0
+                        .iter()
+                        .map(|&i| Rectangle::new(cell(i), gold.stroke_width(2))),
+                )
+                .map_err(err)
+                .map_err(PlotError::Draw)?
+                .label(g.highlight.1)
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 14, y + 5)], gold.stroke_width(2))
+                });
+        }
         chart
             .draw_series(std::iter::once(Rectangle::new(
-                [
-                    (map.edges_a[c], map.edges_b[r]),
-                    (map.edges_a[c + 1], map.edges_b[r + 1]),
-                ],
+                cell(g.nominal),
                 ShapeStyle::from(&RED).stroke_width(3),
             )))
             .map_err(err)
@@ -155,7 +238,7 @@ pub fn error_map_svg(map: &ErrorMap, value: MapValue, title: &str) -> Result<Str
             .map_err(PlotError::Draw)?;
         // Colour bar.
         let steps = 40;
-        let (w, h) = bar.dim_in_pixel();
+        let (_, h) = bar.dim_in_pixel();
         let (top, bottom) = (60i32, h as i32 - 60);
         for s in 0..steps {
             let t = s as f64 / (steps - 1) as f64;
@@ -165,29 +248,16 @@ pub fn error_map_svg(map: &ErrorMap, value: MapValue, title: &str) -> Result<Str
                 .map_err(err)
                 .map_err(PlotError::Draw)?;
         }
-        let (lo_txt, hi_txt) = match value {
-            MapValue::Good => ("0%".to_string(), "100%".to_string()),
-            MapValue::Median(_) => {
-                let lo = finite
-                    .iter()
-                    .copied()
-                    .filter(|v| *v > 0.0)
-                    .fold(f64::INFINITY, f64::min);
-                let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                (short(lo), short(hi))
-            }
-        };
         let font = (FONT, 13.0).into_font().color(&INK);
-        bar.draw(&Text::new(hi_txt, (8, top - 18), font.clone()))
+        bar.draw(&Text::new(g.bar.1.clone(), (8, top - 18), font.clone()))
             .map_err(err)
             .map_err(PlotError::Draw)?;
-        bar.draw(&Text::new(lo_txt, (8, bottom + 6), font.clone()))
+        bar.draw(&Text::new(g.bar.0.clone(), (8, bottom + 6), font.clone()))
             .map_err(err)
             .map_err(PlotError::Draw)?;
-        let _ = w;
         footer
             .draw(&Text::new(
-                label,
+                g.footer.clone(),
                 (76, 4),
                 (FONT, 14.0).into_font().color(&INK),
             ))
@@ -199,7 +269,7 @@ pub fn error_map_svg(map: &ErrorMap, value: MapValue, title: &str) -> Result<Str
 }
 
 /// A number in three significant digits.
-fn short(v: f64) -> String {
+pub(crate) fn short(v: f64) -> String {
     if !v.is_finite() {
         return "–".into();
     }

@@ -18,6 +18,7 @@
 mod contract;
 mod data;
 mod draw;
+mod envmap;
 mod heatmap;
 mod legend;
 mod shade;
@@ -28,6 +29,7 @@ mod tests;
 use std::path::Path;
 
 pub use contract::contract_band_svg;
+pub use envmap::environment_map_svg;
 pub use heatmap::{error_map_svg, MapValue};
 
 use crate::report::Report;

@@ -12,7 +12,7 @@ use super::spec::{AgentFile, OneOrMany, RequirementFile, ScenarioFile, SensorFil
 use crate::agents::{
     Agent, ExprAgent, ExprAgentSpec, ExprControlSpec, ExprModeSpec, ExprTransitionSpec,
 };
-use crate::analysis::{FalsifyOptions, SimulateOptions, VerifyOptions};
+use crate::analysis::{DarepcOptions, FalsifyOptions, SimulateOptions, VerifyOptions};
 use crate::expr::{Bound, Expr};
 use crate::geom::{BoxN, Interval};
 use crate::hybrid::{AgentSpec, Layout, Scenario, ScenarioError};
@@ -37,6 +37,8 @@ pub struct Loaded {
     pub plot: PlotHint,
     /// The perception (observer, environment set, contract settings), if any agent has an observer.
     pub perception: Option<Perception>,
+    /// DaRePC settings (with the `verify` section's reach method).
+    pub darepc: DarepcOptions,
 }
 
 fn bad(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
@@ -121,7 +123,9 @@ pub fn build(
             }
         }
     }
+    let darepc = darepc_options(file.darepc, &verify, perception.as_ref())?;
     Ok(Loaded {
+        darepc,
         scenario,
         verify,
         display_runs: file.verify.display_runs.unwrap_or(10),
@@ -130,6 +134,44 @@ pub fn build(
         plot: file.plot,
         perception,
     })
+}
+
+/// The `darepc` section, checked against the perception it needs.
+fn darepc_options(
+    section: Option<DarepcOptions>,
+    verify: &VerifyOptions,
+    perception: Option<&Perception>,
+) -> Result<DarepcOptions, ScenarioError> {
+    let given = section.is_some();
+    let mut d = section.unwrap_or_default();
+    d.dryvr = verify.dryvr.clone();
+    if !given {
+        return Ok(d);
+    }
+    let p = perception.ok_or_else(|| {
+        bad(
+            "darepc",
+            "DaRePC needs an agent with an 'observer' and an 'environment'",
+        )
+    })?;
+    if p.setup.is_none() {
+        return Err(bad(
+            "darepc",
+            "DaRePC learns contracts: add 'contract' settings",
+        ));
+    }
+    d.validate().map_err(super::perception::contract_err)?;
+    crate::analysis::darepc::EnvGrid::new(&p.environment, &d.cell)
+        .map_err(super::perception::contract_err)?;
+    if let Some(list) = &d.refine {
+        if let Some(s) = list.iter().find(|s| !p.state_names.contains(s)) {
+            return Err(bad(
+                "darepc.refine",
+                format!("unknown state '{s}' (states: {})", p.state_names.join(", ")),
+            ));
+        }
+    }
+    Ok(d)
 }
 
 /// Whether `name` is a state variable of the scenario (`agent.state`, or a bare unique state name).

@@ -14,7 +14,7 @@ use super::spec::{AgentFile, ContractFile, EnvironmentFile, ScenarioFile, Sensor
 use super::ScenarioError;
 use crate::analysis::{simulate, SimulateOptions};
 use crate::contracts::{
-    learn, sample, Contract, ContractError, Dataset, Distribution, Environment, LearnOptions,
+    learn, sample_with, Contract, ContractError, Dataset, Distribution, Environment, LearnOptions,
     ModelSpec, Observer, SampleOptions,
 };
 use crate::geom::{BoxN, Interval};
@@ -84,6 +84,18 @@ impl Perception {
         seed: u64,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<Dataset, ContractError> {
+        self.draw_with(scenario, &|rng| env.sample(rng), n, seed, progress)
+    }
+
+    /// [`Perception::draw`] with environments from `draw_env` (named as the environment set's parameters).
+    pub fn draw_with(
+        &self,
+        scenario: &Scenario,
+        draw_env: &(dyn Fn(&mut crate::geom::Rng) -> Vec<f64> + Sync),
+        n: usize,
+        seed: u64,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Dataset, ContractError> {
         let setup = self.setup.as_ref().ok_or_else(|| {
             ContractError::invalid("contract", "the scenario has no contract settings")
         })?;
@@ -107,10 +119,11 @@ impl Perception {
             region: &region,
             pool: pool.as_deref(),
         };
-        sample(
+        sample_with(
             self.observer.as_ref(),
             &self.state_names,
-            env,
+            self.environment.names(),
+            draw_env,
             &opts,
             progress,
         )
@@ -135,7 +148,7 @@ impl Perception {
     }
 
     /// The state region the contract covers: the setup's, or the hull of the data.
-    fn region_of(&self, data: &Dataset) -> BoxN {
+    pub fn region_of(&self, data: &Dataset) -> BoxN {
         match self.setup.as_ref().and_then(|s| s.region.clone()) {
             Some(r) => r,
             None => hull(&self.state_names, (0..data.len()).map(|i| data.x(i))),

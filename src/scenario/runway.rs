@@ -13,7 +13,7 @@ use crate::sensors::camera::{RunwayCamera, RunwayCameraOptions, ESTIMATED};
 
 /// Build the runway camera from its `params`: `engine` (`tract` or
 /// `onnxruntime`), `models` (a directory with the two ONNX files; default the
-/// committed ones), `min_confidence`, `min_keypoints`, `inlier_px`, `fallback`
+/// committed ones), `min_confidence`, `min_keypoints`, `min_inliers`, `inlier_px`, `fallback`
 /// ({x, y, z, psi, theta}).
 pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioError> {
     let p = c.params;
@@ -81,6 +81,17 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
         ));
     }
     o.min_keypoints = mk as usize;
+    let mi = p.f64_or("min_inliers", o.min_inliers.max(o.min_keypoints) as f64)?;
+    if mi.fract() != 0.0 || !(o.min_keypoints as f64..=14.0).contains(&mi) {
+        return Err(p.error(
+            "min_inliers",
+            format!(
+                "must be a whole number in {}..=14 (min_keypoints..=14), got {mi}",
+                o.min_keypoints
+            ),
+        ));
+    }
+    o.min_inliers = mi as usize;
     o.pnp.inlier_threshold_px = p.f64_or("inlier_px", o.pnp.inlier_threshold_px)?;
     if o.pnp.inlier_threshold_px <= 0.0 {
         return Err(p.error("inlier_px", "must be positive"));

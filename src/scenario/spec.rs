@@ -6,7 +6,7 @@ use indexmap::IndexMap;
 use serde::Deserialize;
 use serde_json::{Map, Value};
 
-use crate::analysis::{FalsifyOptions, SimulateOptions};
+use crate::analysis::{DarepcOptions, FalsifyOptions, SimulateOptions};
 use crate::hybrid::Limits;
 use crate::reach::Integrator;
 use crate::report::PlotHint;
@@ -57,6 +57,9 @@ pub struct ScenarioFile {
     /// How to learn a perception contract for the agent with an observer.
     #[serde(default)]
     pub contract: Option<ContractFile>,
+    /// DaRePC settings.
+    #[serde(default)]
+    pub darepc: Option<DarepcOptions>,
 }
 
 impl SensorFile {

@@ -26,22 +26,27 @@ pub const ESTIMATED: [&str; 5] = ["x", "y", "z", "psi", "theta"];
 pub struct RunwayCameraOptions {
     /// A keypoint is used when its heatmap confidence is at least this.
     pub min_confidence: f64,
-    /// Fewest confident keypoints (and RANSAC inliers) for a pose.
+    /// Fewest confident keypoints for PnP.
     pub min_keypoints: usize,
+    /// Fewest RANSAC inliers for a pose (at least `min_keypoints`): with the
+    /// runway out of view the detector can still put 6 or 7 keypoints into a
+    /// consistent but false pose; real views give 8–14.
+    pub min_inliers: usize,
     /// PnP settings.
     pub pnp: PnpOptions,
     /// What ĥ returns when no pose is found (too few keypoints, no RANSAC
-    /// consensus, or a pose below the ground): ⟨x, y, z, ψ, θ⟩.
+    /// consensus of `min_inliers`, or a pose below the ground): ⟨x, y, z, ψ, θ⟩.
     pub fallback: [f64; 5],
 }
 
 impl Default for RunwayCameraOptions {
-    /// Confidence 0.3, 6 keypoints, RANSAC with 4 px threshold; fallback the
+    /// Confidence 0.3, 6 keypoints, 8 inliers, RANSAC with 4 px threshold; fallback the
     /// glide path's start ⟨−3000, 0, 120, 0, −0.0524⟩.
     fn default() -> RunwayCameraOptions {
         RunwayCameraOptions {
             min_confidence: 0.3,
             min_keypoints: 6,
+            min_inliers: 8,
             pnp: PnpOptions::default(),
             fallback: [-3000.0, 0.0, 120.0, 0.0, -(3f64.to_radians())],
         }
@@ -202,7 +207,7 @@ impl RunwayCamera {
         let world: Vec<Point3<f64>> = det.used.iter().map(|&k| kps[k].position).collect();
         let image: Vec<Point2<f64>> = det.used.iter().map(|&k| det.keypoints[k].0).collect();
         let mut opts = self.options.pnp.clone();
-        opts.min_inliers = need;
+        opts.min_inliers = self.options.min_inliers.max(need);
         match solve_pnp_ransac(&world, &image, &intrinsics(&self.camera), &opts) {
             Ok(sol) => {
                 let s = pose_to_state(&sol.pose);

@@ -4,9 +4,13 @@
 //!
 //! Lighting under the environment ⟨ambient, sun⟩:
 //!
-//! - irradiance = 0.55 · ambient (sky light) + 0.55 · max(0, sin α) for the
-//!   sun at elevation α = 0.6 − s straight ahead along the runway (high at
-//!   the nominal s = 0, at the horizon for s = 0.6);
+//! - the ambient level a is the scene's overall light (dusk at 0.2, bright
+//!   day at 1.2): it scales the sky light and the direct sun alike, so a dark
+//!   environment is dark everywhere while the camera's exposure and noise
+//!   stay fixed;
+//! - irradiance = a · (0.55 + 0.55 · max(0, sin α)) for the sun at
+//!   elevation α = 0.6 − s straight ahead along the runway (high at the
+//!   nominal s = 0, at the horizon for s = 0.6);
 //! - diffuse colour = albedo · irradiance; a Blinn–Phong specular glint
 //!   (weight and exponent per material) from the sun on the asphalt and the
 //!   paint, which saturates the runway when the sun is low ahead;
@@ -60,6 +64,11 @@ impl Lighting {
         SUN_TOP - self.sun
     }
 
+    /// The direct sun's intensity: it dims with the ambient level.
+    pub fn sun_intensity(&self) -> f64 {
+        SUN * self.ambient
+    }
+
     /// Unit vector towards the sun (scene frame: ahead along the runway, up).
     pub fn sun_direction(&self) -> Vector3<f64> {
         let a = self.sun_elevation();
@@ -67,7 +76,7 @@ impl Lighting {
     }
 
     fn sky(&self) -> ([f64; 3], [f64; 3]) {
-        let k = 0.45 + 0.55 * self.ambient;
+        let k = self.ambient;
         (
             [0.32 * k, 0.50 * k, 0.80 * k],
             [0.72 * k, 0.78 * k, 0.86 * k],
@@ -78,12 +87,12 @@ impl Lighting {
     fn shade(&self, m: &Material, p: &Point3<f64>, eye: &Point3<f64>) -> [f64; 3] {
         let l = self.sun_direction();
         let n = Vector3::z();
-        let irr = 0.55 * self.ambient + SUN * l.dot(&n).max(0.0);
+        let irr = self.ambient * (0.55 + SUN * l.dot(&n).max(0.0));
         let v = (eye - p).normalize();
         let h = (l + v).normalize();
         // The glint fades in as the sun rises above the horizon.
         let up = ((self.sun_elevation() + 0.02) / 0.07).clamp(0.0, 1.0);
-        let spec = m.specular * SUN * up * h.dot(&n).max(0.0).powf(m.shininess);
+        let spec = m.specular * self.sun_intensity() * up * h.dot(&n).max(0.0).powf(m.shininess);
         let d = (eye - p).norm();
         let fog = 1.0 - (-d / HAZE_M).exp();
         let (_, horizon) = self.sky();
@@ -253,7 +262,7 @@ impl Renderer<'_> {
     fn bloom(&self, pix: &mut Pixmap, pose: &CameraPose, light: &Lighting) {
         let l = light.sun_direction();
         let off_axis = l.dot(&pose.forward()).clamp(-1.0, 1.0).acos();
-        let strength = SUN
+        let strength = light.sun_intensity()
             * (-(off_axis / 0.3).powi(2)).exp()
             * ((light.sun_elevation() + 0.05) / 0.05).clamp(0.0, 1.0);
         if strength < 1e-3 {

@@ -1,0 +1,214 @@
+//! DaRePC (Algorithm 2) on the synthetic observer, whose failure region is
+//! known: it must be excluded from Ẽ while the rest is kept, the proof must
+//! use one contract, and the validation runs must agree with the tubes.
+
+use std::path::PathBuf;
+
+use versa::analysis::darepc::{darepc, validate_runs, Hooks, ValidationOptions};
+use versa::analysis::Verdict;
+use versa::geom::BoxN;
+use versa::reach::Guarantee;
+use versa::scenario::{self, Loaded, Registry};
+
+fn load(name: &str) -> Loaded {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(name);
+    scenario::load(&path, &Registry::with_builtins()).expect("the scenario loads")
+}
+
+fn fail_box(l: &Loaded) -> BoxN {
+    let env = &l.perception.as_ref().unwrap().environment;
+    env.bounds
+        .with_intervals(vec![
+            versa::geom::Interval::raw(0.2, 0.6),
+            versa::geom::Interval::raw(0.3, 0.6),
+        ])
+        .unwrap()
+}
+
+#[test]
+fn the_failure_region_is_excluded_and_the_rest_kept() {
+    let l = load("autoland-synthetic-darepc.json");
+    let p = l.perception.as_ref().unwrap();
+    let setup = p.setup.as_ref().unwrap();
+    let data = p
+        .draw(
+            &l.scenario,
+            &p.environment,
+            setup.samples,
+            setup.seed,
+            &|_| {},
+        )
+        .unwrap();
+    let res = darepc(&l.scenario, p, &data, &l.darepc, &Hooks::quiet()).unwrap();
+    assert_eq!(res.verdict, Verdict::Safe, "{:#?}", res.steps);
+    assert!(matches!(res.guarantee, Guarantee::Probabilistic { .. }));
+    let fail = fail_box(&l);
+    let (mut fail_kept, mut good_kept, mut good) = (0, 0, 0);
+    for c in &res.environment.cells {
+        let inside_fail = fail.contains_point(&c.bounds.centre());
+        if inside_fail {
+            fail_kept += c.removed_at.is_none() as usize;
+        } else {
+            good += 1;
+            good_kept += c.removed_at.is_none() as usize;
+        }
+    }
+    assert_eq!(fail_kept, 0, "every cell of the failure region is removed");
+    assert!(
+        good_kept as f64 >= 0.9 * good as f64,
+        "{good_kept} of {good} good cells kept"
+    );
+    assert!(res
+        .environment
+        .cells
+        .iter()
+        .any(|c| c.nominal && c.removed_at.is_none()));
+    assert!(res.stats.shrink_env >= 1 && res.stats.refine_state >= 1);
+    // One contract proves every partition, and it reaches pr + ε on its data.
+    assert!(res
+        .partitions
+        .iter()
+        .all(|q| q.verdict == Verdict::Safe && q.tree.is_some()));
+    let c = &res.contract;
+    assert!(res.training.joint >= c.pr + c.epsilon - 1e-12);
+    assert!(res.training.lower_bound >= c.pr - 1e-12);
+    assert_eq!(res.validation.samples, l.darepc.validation);
+    assert!(res.validation.joint > c.pr - 0.02, "{:?}", res.validation);
+    // The contract's environment set is the kept cells: no training sample from a removed cell.
+    assert_eq!(
+        res.training.samples,
+        res.environment
+            .cells
+            .iter()
+            .filter(|c| c.removed_at.is_none())
+            .map(|c| c.samples)
+            .sum::<usize>()
+    );
+    // Runs with the real observer under Ẽ satisfy R and stay in the tubes.
+    let v = validate_runs(
+        &l.scenario,
+        p,
+        &res,
+        &ValidationOptions {
+            inside: 8,
+            outside: 4,
+        },
+        3,
+        &|_| {},
+    );
+    assert_eq!(v.inside.len(), 8);
+    assert_eq!(v.outside.len(), 4);
+    assert_eq!(v.inside_satisfied, 8);
+    assert_eq!(v.inside_tubes, 8);
+    for r in &v.inside {
+        assert!(res
+            .environment
+            .cells
+            .iter()
+            .any(|c| c.removed_at.is_none() && c.bounds.contains_point(&r.env)));
+    }
+    for r in &v.outside {
+        assert!(res
+            .environment
+            .cells
+            .iter()
+            .any(|c| c.removed_at.is_some() && c.bounds.contains_point(&r.env)));
+    }
+    assert!(v.inside_conformance > 0.5);
+}
+
+#[test]
+fn the_same_seed_gives_the_same_result() {
+    let l = load("autoland-synthetic-darepc.json");
+    let p = l.perception.as_ref().unwrap();
+    let data = p
+        .draw(&l.scenario, &p.environment, 4000, 9, &|_| {})
+        .unwrap();
+    let mut opts = l.darepc.clone();
+    opts.validation = 200;
+    opts.max_refinements = 2;
+    let a = darepc(&l.scenario, p, &data, &opts, &Hooks::quiet()).unwrap();
+    let b = darepc(&l.scenario, p, &data, &opts, &Hooks::quiet()).unwrap();
+    assert_eq!(a.verdict, b.verdict);
+    assert_eq!(a.contract, b.contract);
+    assert_eq!(a.environment.cells, b.environment.cells);
+    assert_eq!(a.validation, b.validation);
+}
+
+#[test]
+fn a_requirement_the_nominal_system_misses_gives_a_counterexample() {
+    // Start 12-14 m off the centreline where R demands |y| <= 9.67 m from
+    // the start, so even the exact controller leaves R: the tube lies
+    // entirely outside it at the first box.
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/autoland-synthetic-darepc.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    v["agents"][0]["init"]["y"] = serde_json::json!([12, 14]);
+    v["contract"]["region"]["y"] = serde_json::json!([-10, 70]);
+    v["contract"]["region"]["psi"] = serde_json::json!([-0.6, 0.6]);
+    let l = scenario::from_str(&v.to_string(), &Registry::with_builtins()).unwrap();
+    let p = l.perception.as_ref().unwrap();
+    let data = p
+        .draw(&l.scenario, &p.environment, 4000, 1, &|_| {})
+        .unwrap();
+    let mut opts = l.darepc.clone();
+    opts.validation = 200;
+    let res = darepc(&l.scenario, p, &data, &opts, &Hooks::quiet()).unwrap();
+    assert_eq!(res.verdict, Verdict::Unsafe);
+    let c = res.counterexample.as_ref().expect("a counterexample");
+    assert!(c.time.is_some());
+    assert!(!c.cells.is_empty());
+    let val = validate_runs(
+        &l.scenario,
+        p,
+        &res,
+        &ValidationOptions {
+            inside: 5,
+            outside: 5,
+        },
+        1,
+        &|_| {},
+    );
+    assert!(
+        val.outside.is_empty(),
+        "no E0 \\ Ẽ runs for a counterexample"
+    );
+    assert_eq!(val.from, "X_c");
+    assert_eq!(val.inside.iter().filter(|r| !r.run.satisfied).count(), 5);
+}
+
+#[test]
+fn autoland_with_the_camera_in_a_reduced_configuration() {
+    // The main job's scenario with 1,500 camera samples instead of 34,539:
+    // the analysis runs end to end on the real pipeline, every proved
+    // partition is proved by the final contract, and Ẽ keeps the nominal cell.
+    let l = load("autoland.json");
+    let p = l.perception.as_ref().unwrap();
+    let setup = p.setup.as_ref().unwrap();
+    let data = p
+        .draw(&l.scenario, &p.environment, 1500, setup.seed, &|_| {})
+        .unwrap();
+    let mut opts = l.darepc.clone();
+    opts.validation = 100;
+    opts.max_refinements = 3;
+    let res = darepc(&l.scenario, p, &data, &opts, &Hooks::quiet()).unwrap();
+    assert_ne!(
+        res.verdict,
+        Verdict::Unsafe,
+        "X01 is not refuted: {:#?}",
+        res.steps
+    );
+    assert!(res
+        .environment
+        .cells
+        .iter()
+        .any(|c| c.nominal && c.removed_at.is_none()));
+    assert!(res.training.joint >= res.contract.pr + res.contract.epsilon - 1e-12);
+    for q in res.partitions.iter().filter(|q| q.verdict == Verdict::Safe) {
+        assert!(q.tree.as_ref().unwrap().check() == versa::expr::Truth::True);
+    }
+    assert_eq!(res.validation.samples, 100);
+}
