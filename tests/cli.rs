@@ -597,7 +597,7 @@ fn darepc_writes_its_result_caches_its_data_and_refuses_a_scenario_without_obser
         serde_json::from_str(&std::fs::read_to_string(d.join("result.json")).unwrap()).unwrap();
     assert_eq!(r["result"]["verdict"], "safe");
     assert_eq!(r["result"]["guarantee"]["kind"], "probabilistic");
-    assert_eq!(r["timing"]["data_cached"], false);
+    assert_eq!(r["timing"]["data"], "sampled");
     let kept = r["result"]["environment"]["kept"].as_u64().unwrap();
     assert!(kept > 0 && kept < 70, "{kept} cells kept");
     assert!(versa::contracts::Contract::load(&d.join("contract.json")).is_ok());

@@ -76,16 +76,28 @@ fn the_failure_region_is_excluded_and_the_rest_kept() {
     assert!(res.training.lower_bound >= c.pr - 1e-12);
     assert_eq!(res.validation.samples, l.darepc.validation);
     assert!(res.validation.joint > c.pr - 0.02, "{:?}", res.validation);
-    // The contract's environment set is the kept cells: no training sample from a removed cell.
-    assert_eq!(
-        res.training.samples,
-        res.environment
-            .cells
-            .iter()
-            .filter(|c| c.removed_at.is_none())
-            .map(|c| c.samples)
-            .sum::<usize>()
-    );
+    // The contract is learned on exactly the samples in the kept cells, and says so.
+    let kept: Vec<&BoxN> = res
+        .environment
+        .cells
+        .iter()
+        .filter(|c| c.removed_at.is_none())
+        .map(|c| &c.bounds)
+        .collect();
+    let in_kept = (0..data.len())
+        .filter(|&i| kept.iter().any(|b| b.contains_point(data.e(i))))
+        .count();
+    assert_eq!(res.training.samples, in_kept);
+    assert_eq!(c.cells.as_ref().map(Vec::len), Some(kept.len()));
+    assert!(!c.covers(&[0.3, 0.45]), "the failure region is not covered");
+    assert!(c.covers(&[1.0, 0.0]));
+    // Removed cells keep their sample counts in the result.
+    assert!(res
+        .environment
+        .cells
+        .iter()
+        .filter(|c| c.removed_at.is_some())
+        .all(|c| c.samples > 0));
     // Runs with the real observer under Ẽ satisfy R and stay in the tubes.
     let v = validate_runs(
         &l.scenario,
@@ -116,7 +128,7 @@ fn the_failure_region_is_excluded_and_the_rest_kept() {
             .iter()
             .any(|c| c.removed_at.is_some() && c.bounds.contains_point(&r.env)));
     }
-    assert!(v.inside_conformance > 0.5);
+    assert!(v.inside_conformance.unwrap() > 0.5);
 }
 
 #[test]

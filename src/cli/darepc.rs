@@ -23,6 +23,8 @@ use super::{load, progress, sanitize};
 struct CacheKey {
     /// Hash of the scenario without the sections that do not change the samples.
     scenario_hash: String,
+    /// Hash of the `versa` executable: the observer (and its embedded networks) is part of it.
+    binary_hash: String,
     samples: usize,
     seed: u64,
 }
@@ -43,7 +45,8 @@ struct Timing {
     analysis_s: f64,
     validation_runs_s: f64,
     total_s: f64,
-    data_cached: bool,
+    /// Where the samples came from: `sampled`, `cache` or `file`.
+    data: &'static str,
 }
 
 /// Settings from the command line.
@@ -68,8 +71,8 @@ pub struct Flags {
     pub pr: Option<f64>,
 }
 
-/// Run `versa darepc`; returns the verdict.
-pub fn run(f: Flags) -> Result<Verdict> {
+/// Run `versa darepc`; returns the verdict (`None` for the convergence study).
+pub fn run(f: Flags) -> Result<Option<Verdict>> {
     let t0 = Instant::now();
     let loaded = load(&f.scenario)?;
     let p = loaded.perception.clone().with_context(|| {
@@ -108,11 +111,12 @@ pub fn run(f: Flags) -> Result<Verdict> {
     let hash = fnv1a_hex(&text);
     // The data: a given file, the cache, or fresh samples over E0.
     let t = Instant::now();
-    let (data, cached) = match &f.data {
-        Some(path) => (Dataset::read_csv(path)?, true),
+    let (data, source) = match &f.data {
+        Some(path) => (Dataset::read_csv(path)?, "file"),
         None => {
             let key = CacheKey {
                 scenario_hash: sampling_hash(&text),
+                binary_hash: binary_hash(),
                 samples: n,
                 seed: setup.seed,
             };
@@ -123,7 +127,7 @@ pub fn run(f: Flags) -> Result<Verdict> {
                     .and_then(|s| serde_json::from_str::<CacheKey>(&s).ok())
                     .is_some_and(|k| k == key);
             if hit {
-                (Dataset::read_csv(&csv)?, true)
+                (Dataset::read_csv(&csv)?, "cache")
             } else {
                 let d = progress::count(
                     &format!("sampling the observer over E0 ({n})"),
@@ -133,7 +137,7 @@ pub fn run(f: Flags) -> Result<Verdict> {
                 d.write_csv(&csv)?;
                 std::fs::write(&meta, serde_json::to_string_pretty(&key)? + "\n")
                     .with_context(|| format!("cannot write {}", meta.display()))?;
-                (d, false)
+                (d, "sampled")
             }
         }
     };
@@ -142,7 +146,11 @@ pub fn run(f: Flags) -> Result<Verdict> {
         "versa darepc — {} ({} samples over E0{})",
         f.scenario.display(),
         data.len(),
-        if cached { ", from the cache" } else { "" }
+        match source {
+            "cache" => ", from the cache".to_string(),
+            "file" => format!(", from {}", f.data.as_ref().expect("a file").display()),
+            _ => String::new(),
+        }
     );
     if let Some(rounds) = &f.convergence {
         let mut learn = setup.learn.clone();
@@ -150,7 +158,7 @@ pub fn run(f: Flags) -> Result<Verdict> {
             learn.pr = pr;
         }
         learn.validate()?;
-        return study(&p, &data, &opts, rounds, &learn, &dir).map(|_| Verdict::Unknown);
+        return study(&p, &data, &opts, rounds, &learn, &dir).map(|_| None);
     }
     let t = Instant::now();
     let res = progress::steps("DaRePC", opts.validation as u64, |log, tick| {
@@ -158,8 +166,9 @@ pub fn run(f: Flags) -> Result<Verdict> {
     })?;
     let analysis_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
+    let all_kept = res.environment.kept == res.environment.cells.len();
     let runs = opts.runs.inside
-        + if res.counterexample.is_some() {
+        + if res.counterexample.is_some() || all_kept {
             0
         } else {
             opts.runs.outside
@@ -182,7 +191,7 @@ pub fn run(f: Flags) -> Result<Verdict> {
         analysis_s,
         validation_runs_s,
         total_s: t0.elapsed().as_secs_f64(),
-        data_cached: cached,
+        data: source,
     };
     let written = write(
         &f.scenario,
@@ -194,7 +203,7 @@ pub fn run(f: Flags) -> Result<Verdict> {
         &hash,
     )?;
     summary(&res, validation.as_ref(), timing, &written);
-    Ok(res.verdict)
+    Ok(Some(res.verdict))
 }
 
 /// The convergence study: contracts after the given ShrinkEnv counts, their band plots.
@@ -274,6 +283,15 @@ fn study(
     Ok(())
 }
 
+/// FNV-1a of the running executable (empty when it cannot be read): a
+/// rebuilt `versa` may observe differently, so it does not reuse samples.
+fn binary_hash() -> String {
+    std::env::current_exe()
+        .and_then(std::fs::read)
+        .map(|b| fnv1a_hex(&b))
+        .unwrap_or_default()
+}
+
 /// The hash of the scenario text without the sections sampling does not read
 /// (`description`, `requirement`, `verify`, `simulate`, `falsify`, `plot`, `darepc`,
 /// and the contract's fitting settings; the sample count is part of the key),
@@ -331,12 +349,19 @@ fn write(
         res.environment.kept,
         res.environment.cells.len()
     );
-    std::fs::write(
-        &env,
-        plot::environment_map_svg(&res.environment, res.counterexample.as_ref(), &title)?,
-    )
-    .with_context(|| format!("cannot write {}", env.display()))?;
-    written.push(env);
+    if res.environment.counts.len() == 2 {
+        std::fs::write(
+            &env,
+            plot::environment_map_svg(&res.environment, res.counterexample.as_ref(), &title)?,
+        )
+        .with_context(|| format!("cannot write {}", env.display()))?;
+        written.push(env);
+    } else {
+        println!(
+            "  (no environment map: it draws two environment parameters, this scenario has {})",
+            res.environment.counts.len()
+        );
+    }
     // Tubes with the validation runs, through the verify report and its plots.
     let mut runs: Vec<versa::hybrid::Run> = Vec::new();
     if let Some(v) = validation {
@@ -402,14 +427,14 @@ fn summary(res: &DarepcResult, v: Option<&Validation>, t: Timing, written: &[Pat
         res.environment.cells.len()
     );
     println!(
-        "  contract: conformance {:.2} % on {} training samples in Ẽ (target pr + ε = {:.2} %; true conformance >= {:.2} % at confidence {} %), {:.2} % on {} fresh samples",
+        "  contract: {:.2} % of {} fresh samples over Ẽ, so the true conformance is >= {:.2} % at confidence {} % (Hoeffding); calibrated to {:.2} % on its {} training samples (target pr + ε′ = {:.2} %)",
+        100.0 * res.validation.joint,
+        res.validation.samples,
+        100.0 * res.validation.lower_bound,
+        versa::contracts::confidence_percent(res.contract.delta),
         100.0 * res.training.joint,
         res.training.samples,
         100.0 * (res.contract.pr + res.contract.epsilon),
-        100.0 * res.training.lower_bound,
-        versa::contracts::confidence_percent(res.contract.delta),
-        100.0 * res.validation.joint,
-        res.validation.samples
     );
     if let Some(c) = &res.counterexample {
         let b: Vec<String> = c
@@ -437,12 +462,13 @@ fn summary(res: &DarepcResult, v: Option<&Validation>, t: Timing, written: &[Pat
     }
     if let Some(v) = v {
         println!(
-            "  {} runs from {} under Ẽ: {} satisfy R, {} inside the tubes, conformance along them {:.2} %",
+            "  {} runs from {} under Ẽ: {} satisfy R, {} inside the tubes, conformance along them {}",
             v.inside.len(),
             v.from,
             v.inside_satisfied,
             v.inside_tubes,
-            100.0 * v.inside_conformance
+            v.inside_conformance
+                .map_or("–".to_string(), |c| format!("{:.2} %", 100.0 * c))
         );
         if !v.outside.is_empty() {
             println!(
@@ -456,7 +482,11 @@ fn summary(res: &DarepcResult, v: Option<&Validation>, t: Timing, written: &[Pat
         "  time: {:.1} s (sampling {:.1} s{}, analysis {:.1} s, validation runs {:.1} s)",
         t.total_s,
         t.sampling_s,
-        if t.data_cached { " from the cache" } else { "" },
+        match t.data {
+            "cache" => " from the cache",
+            "file" => " from the file",
+            _ => "",
+        },
         t.analysis_s,
         t.validation_runs_s
     );

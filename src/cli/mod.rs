@@ -104,8 +104,8 @@ enum Command {
         /// Instead of DaRePC, the convergence study: the contracts after these ShrinkEnv counts (e.g. `0,3,6`).
         #[arg(long, value_delimiter = ',')]
         convergence: Option<Vec<usize>>,
-        /// The contract's pr (default: the scenario's).
-        #[arg(long)]
+        /// The contract's pr in the convergence study (default: the scenario's).
+        #[arg(long, requires = "convergence")]
         pr: Option<f64>,
     },
     /// Learn a perception contract, or check one against data.
@@ -191,7 +191,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             resample,
             convergence,
             pr,
-        } => darepc::run(darepc::Flags {
+        } => match darepc::run(darepc::Flags {
             convergence,
             pr,
             scenario: common.scenario,
@@ -201,7 +201,11 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             inside: runs_inside,
             outside: runs_outside,
             resample,
-        })?,
+        })? {
+            Some(v) => v,
+            // The convergence study has no verdict.
+            None => return Ok(ExitCode::SUCCESS),
+        },
         Command::Contract(cmd) => {
             contract::run(cmd)?;
             return Ok(ExitCode::SUCCESS);

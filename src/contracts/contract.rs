@@ -73,8 +73,11 @@ pub struct Contract {
     pub state_names: Vec<String>,
     /// One contract per observed variable.
     pub dims: Vec<DimContract>,
-    /// The environment set Ẽ the data came from.
+    /// The environment set Ẽ the data came from (its bounding box when `cells` is set).
     pub environment: BoxN,
+    /// When Ẽ is a union of grid cells (DaRePC), the cells; `environment` is their hull.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cells: Option<Vec<BoxN>>,
     /// The state region X̃ the data came from.
     pub region: BoxN,
     /// Target conformance pr.
@@ -116,7 +119,7 @@ impl Contract {
         Ok(conformance(&self.dims, data, self.delta))
     }
 
-    /// The environment set as text: `name in [lo, hi], …`.
+    /// The environment set as text: `name in [lo, hi], …`, or the cells within that hull.
     pub fn environment_text(&self) -> String {
         let parts: Vec<String> = self
             .environment
@@ -125,7 +128,22 @@ impl Contract {
             .zip(self.environment.intervals())
             .map(|(n, i)| format!("{n} in [{}, {}]", i.lo, i.hi))
             .collect();
-        parts.join(", ")
+        match &self.cells {
+            None => parts.join(", "),
+            Some(c) => format!(
+                "in {} grid cells (listed in the contract file) within {}",
+                c.len(),
+                parts.join(", ")
+            ),
+        }
+    }
+
+    /// Whether the environment `e` lies in the contract's environment set.
+    pub fn covers(&self, e: &[f64]) -> bool {
+        match &self.cells {
+            None => self.environment.contains_point(e),
+            Some(c) => c.iter().any(|b| b.contains_point(e)),
+        }
     }
 
     /// Write as pretty JSON.

@@ -293,6 +293,17 @@ pub fn sample_with(
                     None => opts.region.sample_uniform(&mut rng),
                 };
                 let e = draw_env(&mut rng);
+                if e.len() != env_names.len() {
+                    return Err(ContractError::invalid(
+                        "environment",
+                        format!(
+                            "an environment of {} values for the {} parameters {:?}",
+                            e.len(),
+                            env_names.len(),
+                            env_names
+                        ),
+                    ));
+                }
                 let mut y = vec![0.0; no];
                 observer.estimate(&x, &e, &mut y)?;
                 out.push((x, e, y));

@@ -294,6 +294,7 @@ pub fn learn(
         state_names: names.clone(),
         dims,
         environment: env,
+        cells: None,
         region,
         pr: opts.pr,
         epsilon,

@@ -41,7 +41,8 @@ pub struct Convergence {
     pub nested: Vec<Vec<f64>>,
 }
 
-/// Run the study: `rounds` ShrinkEnv counts (e.g. `[0, 3, 6]`), each
+/// Run the study: `rounds` ShrinkEnv counts (e.g. `[0, 3, 6]`; fewer stages
+/// when the environment cannot shrink that often), each
 /// ShrinkEnv removing `fraction` of the kept cells of a grid with sides `cell`,
 /// scored against the contract of the previous round; contracts learned with
 /// `opts` in the fixed-data variant.
@@ -79,15 +80,30 @@ pub fn convergence(
         Ok((kept, c))
     };
     let (mut kept, mut contract) = fit(&grid)?;
-    let mut stages = Vec::new();
+    let mut stages: Vec<Stage> = Vec::new();
     let mut done = 0;
+    // Stops early when only the nominal cell is left or no contract can be
+    // learned on what a ShrinkEnv leaves; the stages so far are kept.
+    let mut stuck = false;
     for &r in &rounds {
-        while done < r {
+        while done < r && !stuck {
+            let before = grid.clone();
             if grid.shrink(&kept, &contract, fraction) == 0 {
+                stuck = true;
                 break;
             }
-            (kept, contract) = fit(&grid)?;
+            match fit(&grid) {
+                Ok(next) => (kept, contract) = next,
+                Err(_) => {
+                    grid = before;
+                    stuck = true;
+                    break;
+                }
+            }
             done += 1;
+        }
+        if stages.last().is_some_and(|s| s.shrinks == done) {
+            continue;
         }
         let n = data.len().max(1) as f64;
         let mean_radius = contract

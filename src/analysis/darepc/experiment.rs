@@ -64,8 +64,8 @@ pub struct Validation {
     pub inside_satisfied: usize,
     /// Inside runs entirely in the tubes.
     pub inside_tubes: usize,
-    /// Conformance to M over all observations of the inside runs.
-    pub inside_conformance: f64,
+    /// Conformance to M over all observations of the inside runs (none without runs).
+    pub inside_conformance: Option<f64>,
     /// Outside runs that violate R.
     pub outside_violated: usize,
     /// Seconds.
@@ -173,11 +173,7 @@ pub fn validate_runs(
         from,
         inside_satisfied: inside.iter().filter(|r| r.run.satisfied).count(),
         inside_tubes: inside.iter().filter(|r| r.inside_tubes).count(),
-        inside_conformance: if obs == 0 {
-            f64::NAN
-        } else {
-            conf as f64 / obs as f64
-        },
+        inside_conformance: (obs > 0).then(|| conf as f64 / obs as f64),
         outside_violated: outside.iter().filter(|r| !r.run.satisfied).count(),
         inside,
         outside,

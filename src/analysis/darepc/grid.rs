@@ -140,8 +140,10 @@ impl EnvGrid {
         &self.sides
     }
 
-    /// Keep exactly the cells with `kept[i]` (e.g. a result's Ẽ read back).
+    /// Keep exactly the cells with `kept[i]` (e.g. a result's Ẽ read back);
+    /// `kept` has one entry per cell.
     pub fn set_kept(&mut self, kept: &[bool]) {
+        assert_eq!(kept.len(), self.cells.len(), "one entry per cell");
         for (c, &k) in self.cells.iter_mut().zip(kept) {
             c.removed_at = if k {
                 None
@@ -151,7 +153,8 @@ impl EnvGrid {
         }
     }
 
-    /// The same grid keeping exactly the cells this one removed (E0 \ Ẽ).
+    /// The same grid keeping exactly the cells this one removed (E0 \ Ẽ);
+    /// it may lack the nominal cell, and may keep no cell at all.
     pub fn complement(&self) -> EnvGrid {
         let mut g = self.clone();
         let kept: Vec<bool> = self.cells.iter().map(|c| c.removed_at.is_some()).collect();
@@ -231,14 +234,39 @@ impl EnvGrid {
                 Some(h) => h.hull(&b).expect("same names"),
             });
         }
-        let b = hull.expect("the nominal cell is always kept");
-        self.env.restricted(b).expect("the nominal cell is kept")
+        // The hull, stretched to hold e_d (a complement grid may lack its cell).
+        let n = &self.env.nominal;
+        let b = match hull {
+            None => BoxN::from_point(self.env.bounds.names_arc(), n).expect("same dimension"),
+            Some(h) => {
+                let ivs = h
+                    .intervals()
+                    .iter()
+                    .zip(n)
+                    .map(|(iv, &v)| Interval::raw(iv.lo.min(v), iv.hi.max(v)))
+                    .collect();
+                h.with_intervals(ivs).expect("same dimension")
+            }
+        };
+        self.env
+            .restricted(b)
+            .expect("the box holds the nominal point")
     }
 
-    /// A uniform random point of the kept set (cells weighted by their volume).
+    /// A uniform random point of the kept set (cells weighted by their volume
+    /// over the parameters of non-zero width); e_d when no cell is kept.
     pub fn sample_kept(&self, rng: &mut Rng) -> Vec<f64> {
         let kept = self.kept_boxes();
-        let vol = |b: &BoxN| b.intervals().iter().map(Interval::width).product::<f64>();
+        if kept.is_empty() {
+            return self.env.nominal.clone();
+        }
+        let vol = |b: &BoxN| {
+            b.intervals()
+                .iter()
+                .map(Interval::width)
+                .filter(|w| *w > 0.0)
+                .product::<f64>()
+        };
         let total: f64 = kept.iter().map(vol).sum();
         let mut u = rand::Rng::random_range(rng, 0.0..1.0) * total;
         for b in &kept {
@@ -329,7 +357,14 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     if v.is_empty() {
         return f64::INFINITY;
     }
-    let k = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+    // Nearest rank ⌈q·n⌉, guarded against q·n rounding just above an integer.
+    let x = q * v.len() as f64;
+    let r = if (x - x.round()).abs() < 1e-9 {
+        x.round()
+    } else {
+        x.ceil()
+    };
+    let k = (r as usize).clamp(1, v.len()) - 1;
     let (_, x, _) = v.select_nth_unstable_by(k, f64::total_cmp);
     *x
 }

@@ -102,6 +102,12 @@ impl DarepcOptions {
                 "must be at least 1 (the reported conformance comes from fresh samples)",
             ));
         }
+        if self.refine.as_ref().is_some_and(|r| r.is_empty()) {
+            return Err(ContractError::invalid(
+                "darepc.refine",
+                "list at least one state",
+            ));
+        }
         if self.samples == Some(0) {
             return Err(ContractError::invalid(
                 "darepc.samples",
@@ -110,7 +116,7 @@ impl DarepcOptions {
         }
         self.dryvr
             .validate()
-            .map_err(|m| ContractError::invalid(format!("verify.{m}"), "invalid"))
+            .map_err(|m| ContractError::invalid("verify", m))
     }
 }
 
@@ -278,7 +284,7 @@ impl Learner<'_> {
         // The fixed-data variant: ε follows from the samples left in Ẽ.
         opts.epsilon = None;
         let env = self.grid.kept_hull();
-        let c = learn(
+        let mut c = learn(
             &self.perception.agent_id,
             &self.kept_data,
             self.perception.region_of(self.data),
@@ -286,6 +292,9 @@ impl Learner<'_> {
             &opts,
             None,
         )?;
+        if self.grid.kept() < self.grid.cells().len() {
+            c.cells = Some(self.grid.kept_boxes());
+        }
         self.contract = Arc::new(c);
         self.version += 1;
         Ok(())
@@ -314,13 +323,21 @@ pub fn darepc(
     let mut stats = DarepcStats::default();
     let grid = EnvGrid::new(&perception.environment, &opts.cell)?;
     let t = Instant::now();
+    // Samples outside E0 (or with a non-finite environment) take no part.
+    let kept_data = data.filter_env(|e| grid.keeps(e));
+    if kept_data.is_empty() {
+        return Err(
+            ContractError::invalid("data", "no sample has its environment inside E0").into(),
+        );
+    }
+    let first = learn_first(perception, &kept_data, data, setup)?;
     let mut learner = Learner {
         perception,
         data,
         grid,
-        contract: Arc::new(learn_first(perception, data, setup)?),
+        contract: Arc::new(first),
         version: 0,
-        kept_data: data.clone(),
+        kept_data,
     };
     stats.learn_s += t.elapsed().as_secs_f64();
     stats.contracts_learned = 1;
@@ -342,7 +359,9 @@ pub fn darepc(
         init: root,
     });
     let mut proved: Vec<Proved> = Vec::new();
-    let mut unresolved: Vec<Partition> = Vec::new();
+    // Partitions left unknown at the refinement bound, with the contract version they were analysed with.
+    let mut unresolved: Vec<(Partition, usize)> = Vec::new();
+    let mut refuted: Option<Partition> = None;
     let mut steps: Vec<Step> = Vec::new();
     let mut counterexample = None;
     // Why ShrinkEnv can no longer shrink, once it cannot.
@@ -379,26 +398,11 @@ pub fn darepc(
                     });
                 }
                 Outcome::Outside(tree, time) => {
-                    let reason = match time {
-                        Some(t) => format!("a tube box from t = {t} lies entirely outside R"),
-                        None => "a tube box lies entirely outside R".into(),
-                    };
+                    let (reason, c, part) = refute(p, tree, time, &learner.grid, "");
                     (hooks.log)(&format!("partition {name}: counterexample ({reason})"));
-                    steps.push(step(&learner, &p.path, "unsafe", reason.clone()));
-                    counterexample = Some(SetCounterexample {
-                        partition: p.path.clone(),
-                        init: p.init.clone(),
-                        cells: kept_indices(&learner.grid),
-                        time,
-                    });
-                    unresolved.push(Partition {
-                        depth: p.path.len(),
-                        path: p.path,
-                        init: p.init,
-                        verdict: Verdict::Unsafe,
-                        reason,
-                        tree: Some(tree),
-                    });
+                    steps.push(step(&learner, &part.path, "unsafe", reason));
+                    counterexample = Some(c);
+                    refuted = Some(part);
                     break 'outer;
                 }
                 Outcome::Unknown(tree, reason) => {
@@ -411,14 +415,17 @@ pub fn darepc(
                         );
                         (hooks.log)(&format!("partition {name}: unresolved: {reason}"));
                         steps.push(step(&learner, &p.path, "unresolved", reason.clone()));
-                        unresolved.push(Partition {
-                            depth: p.path.len(),
-                            path: p.path,
-                            init: p.init,
-                            verdict: Verdict::Unknown,
-                            reason,
-                            tree,
-                        });
+                        unresolved.push((
+                            Partition {
+                                depth: p.path.len(),
+                                path: p.path,
+                                init: p.init,
+                                verdict: Verdict::Unknown,
+                                reason,
+                                tree,
+                            },
+                            learner.version,
+                        ));
                         continue;
                     };
                     // RefineState.
@@ -497,6 +504,78 @@ pub fn darepc(
             }
         }
         // Recheck the partitions proved with an older contract.
+        // Unresolved partitions analysed with an older contract: the final one may prove them.
+        let old: Vec<usize> = (0..unresolved.len())
+            .filter(|&k| unresolved[k].1 != learner.version)
+            .collect();
+        if !old.is_empty() {
+            let outs: Vec<Outcome> = old
+                .par_iter()
+                .map(|&k| {
+                    let p = Pending {
+                        path: unresolved[k].0.path.clone(),
+                        init: unresolved[k].0.init.clone(),
+                    };
+                    analyse(scn, perception, &learner.contract, &p, opts)
+                })
+                .collect();
+            stats.reach_trees += outs.len();
+            stats.rechecked += outs.len();
+            let mut promoted = Vec::new();
+            let mut outside = None;
+            for (&k, out) in old.iter().zip(outs) {
+                unresolved[k].1 = learner.version;
+                match out {
+                    Outcome::Proved(tree) => promoted.push((k, tree)),
+                    Outcome::Outside(tree, time) => {
+                        if outside.is_none() {
+                            outside = Some((k, tree, time));
+                        }
+                    }
+                    Outcome::Unknown(tree, why) => {
+                        if tree.is_some() {
+                            unresolved[k].0.tree = tree;
+                        }
+                        unresolved[k].0.reason = format!(
+                            "{why} with the final contract (refinement bound {} reached)",
+                            opts.max_refinements
+                        );
+                    }
+                }
+            }
+            if let Some((k, tree, time)) = outside {
+                let (q, _) = unresolved.remove(k);
+                let p = Pending {
+                    path: q.path,
+                    init: q.init,
+                };
+                let (reason, c, part) =
+                    refute(p, tree, time, &learner.grid, "with the final contract ");
+                (hooks.log)(&format!(
+                    "partition {}: counterexample ({reason})",
+                    display_path(&part.path)
+                ));
+                steps.push(step(&learner, &part.path, "unsafe", reason));
+                counterexample = Some(c);
+                refuted = Some(part);
+                break 'outer;
+            }
+            for (k, tree) in promoted.into_iter().rev() {
+                let (p, _) = unresolved.remove(k);
+                steps.push(step(
+                    &learner,
+                    &p.path,
+                    "proved",
+                    "proved by the final contract after it had been left unresolved".into(),
+                ));
+                proved.push(Proved {
+                    path: p.path,
+                    init: p.init,
+                    tree,
+                    version: learner.version,
+                });
+            }
+        }
         let stale: Vec<usize> = (0..proved.len())
             .filter(|&k| proved[k].version != learner.version)
             .collect();
@@ -562,7 +641,7 @@ pub fn darepc(
     let mut contract = (*learner.contract).clone();
     let validation = contract.conformance(&fresh)?;
     contract.validation = Some(validation.clone());
-    learner.grid.record(&learner.kept_data, &contract);
+    learner.grid.record(data, &contract);
     let verdict = if counterexample.is_some() {
         Verdict::Unsafe
     } else if unresolved.is_empty() {
@@ -570,6 +649,7 @@ pub fn darepc(
     } else {
         Verdict::Unknown
     };
+    let last = learner.version;
     let mut partitions: Vec<Partition> = proved
         .into_iter()
         .map(|p| Partition {
@@ -577,10 +657,15 @@ pub fn darepc(
             path: p.path,
             init: p.init,
             verdict: Verdict::Safe,
-            reason: "every tube box satisfies R with the final contract".into(),
+            reason: if p.version == last {
+                "every tube box satisfies R with the final contract".into()
+            } else {
+                format!("every tube box satisfies R with an earlier contract (version {} of {last}); not checked again, a counterexample ended the analysis", p.version)
+            },
             tree: Some(p.tree),
         })
-        .chain(unresolved)
+        .chain(unresolved.into_iter().map(|(p, _)| p))
+        .chain(refuted)
         .collect();
     partitions.extend(queue.into_iter().map(|p| Partition {
         depth: p.path.len(),
@@ -638,18 +723,19 @@ fn width(contract: &Contract, data: &Dataset) -> f64 {
     total / contract.dims.len().max(1) as f64
 }
 
-/// The first contract, over all of E0 (fixed-data variant).
+/// The first contract, over all of E0 (fixed-data variant), on `kept`; the region from `all`.
 fn learn_first(
     perception: &Perception,
-    data: &Dataset,
+    kept: &Dataset,
+    all: &Dataset,
     setup: &crate::scenario::ContractSetup,
 ) -> Result<Contract, ContractError> {
     let mut opts = setup.learn.clone();
     opts.epsilon = None;
     learn(
         &perception.agent_id,
-        data,
-        perception.region_of(data),
+        kept,
+        perception.region_of(all),
         perception.environment.bounds.clone(),
         &opts,
         None,
@@ -756,6 +842,36 @@ fn analyse(
     }
 }
 
+/// The counterexample ⟨X_c, Ẽ⟩ of partition `p` whose `tree` leaves R entirely from `time`:
+/// the reason (prefixed), the counterexample and the refuted partition.
+fn refute(
+    p: Pending,
+    tree: ReachTree,
+    time: Option<f64>,
+    grid: &EnvGrid,
+    prefix: &str,
+) -> (String, SetCounterexample, Partition) {
+    let reason = match time {
+        Some(t) => format!("{prefix}a tube box from t = {t} lies entirely outside R"),
+        None => format!("{prefix}a tube box lies entirely outside R"),
+    };
+    let c = SetCounterexample {
+        partition: p.path.clone(),
+        init: p.init.clone(),
+        cells: kept_indices(grid),
+        time,
+    };
+    let part = Partition {
+        depth: p.path.len(),
+        path: p.path,
+        init: p.init,
+        verdict: Verdict::Unsafe,
+        reason: reason.clone(),
+        tree: Some(tree),
+    };
+    (reason, c, part)
+}
+
 /// Start of the first tube box entirely outside R.
 fn outside_time(tree: &ReachTree) -> Option<f64> {
     tree.nodes
@@ -790,13 +906,14 @@ fn guarantee(
     tubes: usize,
 ) -> Guarantee {
     let pc = format!(
-        "the contract M over the kept environments Ẽ was fitted on {} samples with conformance {:.2} % (so the true conformance is >= {:.2} % with confidence {} %, Hoeffding), and held on {:.2} % of {} fresh samples over Ẽ",
-        contract.training.samples,
-        100.0 * contract.training.joint,
-        100.0 * contract.training.lower_bound,
-        crate::contracts::confidence_percent(contract.delta),
+        "the contract M over the kept environments Ẽ held on {:.2} % of {} fresh samples drawn uniformly over Ẽ, so its true conformance there is >= {:.2} % with confidence {} % (Hoeffding); it was calibrated to {:.2} % on its {} training samples (Proposition 2 read on them gives >= {:.2} %, an optimistic figure: M was fitted and Ẽ chosen on those samples)",
         100.0 * validation.joint,
-        validation.samples
+        validation.samples,
+        100.0 * validation.lower_bound,
+        crate::contracts::confidence_percent(contract.delta),
+        100.0 * contract.training.joint,
+        contract.training.samples,
+        100.0 * contract.training.lower_bound,
     );
     match verdict {
         Verdict::Safe => {
