@@ -3,18 +3,50 @@
 //! use one contract, and the validation runs must agree with the tubes.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use versa::analysis::darepc::{darepc, validate_runs, Hooks, ValidationOptions};
 use versa::analysis::Verdict;
+use versa::expr::Truth;
 use versa::geom::BoxN;
+use versa::hybrid::reach_tree;
 use versa::reach::Guarantee;
 use versa::scenario::{self, Loaded, Registry};
+use versa::sensors::ContractSensor;
 
 fn load(name: &str) -> Loaded {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("scenarios")
         .join(name);
     scenario::load(&path, &Registry::with_builtins()).expect("the scenario loads")
+}
+
+/// The partitions' initial boxes tile the root box: their volumes (over the
+/// root's dimensions of non-zero width) add up to its volume, and each lies in it.
+fn assert_tiles(partitions: &[versa::analysis::Partition], root: &[BoxN]) {
+    let vol = |bs: &[BoxN]| -> f64 {
+        bs.iter()
+            .zip(root)
+            .flat_map(|(b, r)| {
+                b.intervals()
+                    .iter()
+                    .zip(r.intervals())
+                    .filter(|(_, ri)| ri.width() > 0.0)
+                    .map(|(i, ri)| i.width() / ri.width())
+                    .collect::<Vec<_>>()
+            })
+            .product()
+    };
+    let total: f64 = partitions.iter().map(|q| vol(&q.init)).sum();
+    assert!(
+        (total - 1.0).abs() < 1e-9,
+        "the partitions cover {total} of X0"
+    );
+    for q in partitions {
+        for (b, r) in q.init.iter().zip(root) {
+            assert!(r.contains_box(b).unwrap(), "partition {} leaves X0", q.path);
+        }
+    }
 }
 
 fn fail_box(l: &Loaded) -> BoxN {
@@ -66,11 +98,18 @@ fn the_failure_region_is_excluded_and_the_rest_kept() {
         .iter()
         .any(|c| c.nominal && c.removed_at.is_none()));
     assert!(res.stats.shrink_env >= 1 && res.stats.refine_state >= 1);
-    // One contract proves every partition, and it reaches pr + ε on its data.
-    assert!(res
-        .partitions
-        .iter()
-        .all(|q| q.verdict == Verdict::Safe && q.tree.is_some()));
+    // One contract proves every partition: reached again with the final
+    // contract alone (another seed), each stays inside R; and the
+    // partitions tile X0.
+    assert_tiles(&res.partitions, &l.scenario.init_boxes());
+    let mut with_final = l.scenario.clone();
+    with_final.agents[p.agent].sensor =
+        Arc::new(ContractSensor::new(Arc::new(res.contract.clone())));
+    for q in &res.partitions {
+        assert_eq!(q.verdict, Verdict::Safe);
+        let tree = reach_tree(&with_final, &q.init, &l.darepc.dryvr, 77).unwrap();
+        assert_eq!(tree.check(), Truth::True, "partition {}", q.path);
+    }
     let c = &res.contract;
     assert!(res.training.joint >= c.pr + c.epsilon - 1e-12);
     assert!(res.training.lower_bound >= c.pr - 1e-12);
@@ -219,8 +258,6 @@ fn autoland_with_the_camera_in_a_reduced_configuration() {
         .iter()
         .any(|c| c.nominal && c.removed_at.is_none()));
     assert!(res.training.joint >= res.contract.pr + res.contract.epsilon - 1e-12);
-    for q in res.partitions.iter().filter(|q| q.verdict == Verdict::Safe) {
-        assert!(q.tree.as_ref().unwrap().check() == versa::expr::Truth::True);
-    }
+    assert_tiles(&res.partitions, &l.scenario.init_boxes());
     assert_eq!(res.validation.samples, 100);
 }

@@ -9,7 +9,9 @@ pub mod verify;
 pub use darepc::{darepc, DarepcOptions, DarepcResult};
 pub use falsify::{falsify, FalsifyOptions, FalsifyResult};
 pub use simulate::{simulate, SimulateOptions, SimulateResult};
-pub use verify::{verify, Counterexample, Partition, VerifyOptions, VerifyResult, VerifyStats};
+pub use verify::{
+    points_in_tubes, verify, Counterexample, Partition, VerifyOptions, VerifyResult, VerifyStats,
+};
 
 use serde::{Deserialize, Serialize};
 

@@ -345,6 +345,32 @@ pub(crate) fn dryvr_guarantee(leaves: &[Partition], d: &DryvrOptions, tubes: usi
     }
 }
 
+/// Of all points of `runs`, how many lie in a tube of some analysed partition
+/// (a node where the agent is in the point's mode, at the point's grid
+/// instant, with a relative tolerance of 1e-9): `(inside, total)`.
+pub fn points_in_tubes(partitions: &[Partition], runs: &[Run], dt: f64) -> (usize, usize) {
+    let mut inside = 0;
+    let mut total = 0;
+    for run in runs {
+        for (a, tr) in run.traces.iter().enumerate() {
+            for (p, mode) in tr.points.iter().zip(&tr.modes) {
+                let k = (p[0] / dt).round() as usize;
+                let x = &p[1..];
+                let tol = 1e-9 * (1.0 + x.iter().fold(0.0f64, |m, v| m.max(v.abs())));
+                let hit = partitions.iter().filter_map(|q| q.tree.as_ref()).any(|t| {
+                    t.nodes.iter().any(|n| {
+                        let na = &n.agents[a];
+                        na.mode == *mode && na.boxes.contains_at(k, x, tol)
+                    })
+                });
+                total += 1;
+                inside += hit as usize;
+            }
+        }
+    }
+    (inside, total)
+}
+
 /// The (agent, dimension) of widest normalised extent, if any has width.
 pub(crate) fn widest(init: &[BoxN], scale: &[Vec<f64>]) -> Option<(usize, usize)> {
     let mut best = None;

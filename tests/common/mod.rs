@@ -59,30 +59,7 @@ pub fn bouncing_ball() -> ExprAgent {
 /// (some node where the agent is in the point's mode, at the point's grid
 /// instant). Returns `(inside, total)` over all points of all runs.
 pub fn points_inside(res: &VerifyResult, runs: &[Run], dt: f64) -> (usize, usize) {
-    let mut inside = 0;
-    let mut total = 0;
-    for run in runs {
-        for (a, tr) in run.traces.iter().enumerate() {
-            for (p, mode) in tr.points.iter().zip(&tr.modes) {
-                let k = (p[0] / dt).round() as usize;
-                let x = &p[1..];
-                let tol = 1e-9 * (1.0 + x.iter().fold(0.0f64, |m, v| m.max(v.abs())));
-                let hit = res
-                    .partitions
-                    .iter()
-                    .filter_map(|q| q.tree.as_ref())
-                    .any(|t| {
-                        t.nodes.iter().any(|n| {
-                            let na = &n.agents[a];
-                            na.mode == *mode && na.boxes.contains_at(k, x, tol)
-                        })
-                    });
-                total += 1;
-                inside += hit as usize;
-            }
-        }
-    }
-    (inside, total)
+    versa::analysis::points_in_tubes(&res.partitions, runs, dt)
 }
 
 /// Runs whose every point lies inside the tubes.

@@ -11,6 +11,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{DarepcResult, EnvGrid, Partition};
+use crate::analysis::verify::points_in_tubes;
 use crate::contracts::Contract;
 use crate::geom::{mix, rng_for, BoxN, Interval, Rng};
 use crate::hybrid::{simulate_run, Run, Scenario};
@@ -208,27 +209,12 @@ fn checked_run(
         .count();
     CheckedRun {
         env,
-        inside_tubes: run_in_tubes(partitions, &run, scn.dt),
+        inside_tubes: {
+            let (inside, total) = points_in_tubes(partitions, std::slice::from_ref(&run), scn.dt);
+            inside == total
+        },
         observations: log.len(),
         conforming,
         run,
     }
-}
-
-/// Whether every point of `run` lies in a tube of some analysed partition
-/// (a node where the agent is in the point's mode, at the point's grid instant).
-pub fn run_in_tubes(partitions: &[Partition], run: &Run, dt: f64) -> bool {
-    run.traces.iter().enumerate().all(|(a, tr)| {
-        tr.points.iter().zip(&tr.modes).all(|(p, mode)| {
-            let k = (p[0] / dt).round() as usize;
-            let x = &p[1..];
-            let tol = 1e-9 * (1.0 + x.iter().fold(0.0f64, |m, v| m.max(v.abs())));
-            partitions.iter().filter_map(|q| q.tree.as_ref()).any(|t| {
-                t.nodes.iter().any(|n| {
-                    let na = &n.agents[a];
-                    na.mode == *mode && na.boxes.contains_at(k, x, tol)
-                })
-            })
-        })
-    })
 }
