@@ -630,3 +630,58 @@ fn darepc_writes_its_result_caches_its_data_and_refuses_a_scenario_without_obser
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--samples must be at least 1"));
 }
+
+#[test]
+fn the_lab_camera_renders_and_tracks_in_the_closed_loop() {
+    let d = out_dir("render-lab");
+    std::fs::create_dir_all(&d).unwrap();
+    let img = d.join("grid.png");
+    let o = versa(&[
+        "render",
+        "scenarios/droneracing-camera.json",
+        "--grid",
+        "--out",
+        img.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(&std::fs::read(&img).unwrap()[1..4], b"PNG");
+    let o = versa(&[
+        "render",
+        "scenarios/droneracing-camera.json",
+        "--detect",
+        "--out",
+        img.to_str().unwrap(),
+    ]);
+    assert_ne!(o.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("the lab camera has neither"));
+    // One closed-loop run with the particle filter at the nominal environment.
+    let o = versa(&[
+        "observer",
+        "track",
+        "scenarios/droneracing-camera.json",
+        "--runs",
+        "1",
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(out.contains("1 of 1 satisfy the requirement"), "{out}");
+    let o = versa(&[
+        "observer",
+        "track",
+        "scenarios/droneracing-camera.json",
+        "--env",
+        "2,0",
+    ]);
+    assert_ne!(o.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("fog = 2 is outside [0, 1]"));
+}

@@ -7,7 +7,9 @@ mod keypoint_data;
 mod observer;
 mod progress;
 mod render;
+mod render_lab;
 mod summary;
+mod track;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -116,12 +118,12 @@ enum Command {
     Observer(observer::ObserverCommand),
     /// Render the AutoLand camera's view of a state under an environment (PNG).
     Render {
-        /// A scenario with an aircraft agent.
+        /// A scenario with the runway camera (an aircraft) or the lab camera (a quadrotor).
         scenario: PathBuf,
-        /// The state `x,y,z,psi,theta[,v]` (default: the centre of the initial box).
+        /// The state: `x,y,z,psi,theta[,v]` for the aircraft, `x,y,z,psi` for the drone (default: the centre of the initial box).
         #[arg(long, allow_hyphen_values = true)]
         state: Option<String>,
-        /// The environment `ambient,sun` (default: nominal `1.0,0.0`).
+        /// The environment: `ambient,sun` for the runway, `fog,ambient` for the lab (default: nominal).
         #[arg(long, allow_hyphen_values = true)]
         env: Option<String>,
         /// The PNG to write.
@@ -133,7 +135,7 @@ enum Command {
         /// Run the perception pipeline (committed networks, tract, default settings) on the view: draw its crop and keypoints, print its estimate.
         #[arg(long)]
         detect: bool,
-        /// A 3 × 3 montage over the environment grid (ambient 0.2, 0.7, 1.2 × sun −0.1, 0.25, 0.6).
+        /// A 3 × 3 montage over the environment grid (runway: ambient 0.2, 0.7, 1.2 × sun −0.1, 0.25, 0.6; lab: ambient 0, −0.5, −1 × fog 0, 0.5, 1).
         #[arg(long)]
         grid: bool,
     },

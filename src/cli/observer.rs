@@ -30,6 +30,21 @@ pub enum ObserverCommand {
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
+    /// The observer in the closed loop: simulations from the initial set at
+    /// one environment, and the estimation error along them.
+    Track {
+        /// The scenario file (with an agent `observer` and an `environment`).
+        scenario: PathBuf,
+        /// The environment, its parameters' values in order, comma-separated (default: nominal).
+        #[arg(long, allow_hyphen_values = true)]
+        env: Option<String>,
+        /// Simulations.
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Seed of the initial states and of the observer's runs.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
 }
 
 /// Run an `observer` sub-command.
@@ -42,6 +57,12 @@ pub fn run(cmd: ObserverCommand) -> Result<()> {
             samples,
             seed,
         } => map(&scenario, out, cell, samples, seed),
+        ObserverCommand::Track {
+            scenario,
+            env,
+            runs,
+            seed,
+        } => super::track::run(&scenario, env.as_deref(), runs, seed),
     }
 }
 

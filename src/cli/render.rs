@@ -1,4 +1,5 @@
-//! `versa render`: the AutoLand camera's view of a state under an environment.
+//! `versa render`: the AutoLand camera's view of a state under an environment
+//! (the DroneRace lab camera's is in `render_lab`).
 
 use std::path::{Path, PathBuf};
 
@@ -20,7 +21,7 @@ const GRID_AMBIENT: [f64; 3] = [0.2, 0.7, 1.2];
 const GRID_SUN: [f64; 3] = [-0.1, 0.25, 0.6];
 
 /// Parse `a,b,c` into numbers.
-fn numbers(s: &str, what: &str) -> Result<Vec<f64>> {
+pub(super) fn numbers(s: &str, what: &str) -> Result<Vec<f64>> {
     s.split(',')
         .map(|v| {
             v.trim()
@@ -45,6 +46,16 @@ pub fn run(
         bail!("--grid renders its own environments, without keypoints: drop --env, --keypoints and --detect");
     }
     let loaded = load(scenario)?;
+    if loaded
+        .perception
+        .as_ref()
+        .is_some_and(|p| p.observer.kind() == "lab-camera")
+    {
+        if draw_keypoints || detect {
+            bail!("--keypoints and --detect are the runway camera's: the lab camera has neither");
+        }
+        return super::render_lab::run(&loaded, state, env, &out, grid);
+    }
     let agent = &loaded.scenario.agents[0];
     let names = agent.agent.state_names();
     if names.len() < 5 || names[..5] != ["x", "y", "z", "psi", "theta"] {

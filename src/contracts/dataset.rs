@@ -25,6 +25,13 @@ pub enum Distribution {
     /// Uniform over the states of closed-loop runs from the initial set (the
     /// runs are supplied by the caller, e.g. with the ideal sensor).
     Trajectory,
+    /// Every observation of closed-loop runs with the observer itself in the
+    /// loop, from initial states uniform over the initial set, each run under
+    /// one sampled environment (for stateful observers such as a filter, whose
+    /// estimate depends on the path that led to the state: the paper's
+    /// DroneRace data). Observations along one run are not independent.
+    #[serde(rename = "closed-loop")]
+    ClosedLoop,
 }
 
 /// How to draw a data set.

@@ -25,7 +25,7 @@ pub use learn::{
     MAX_SAMPLES, SELF,
 };
 pub use map::ErrorMap;
-pub use observer::Observer;
+pub use observer::{Observer, ObserverRun};
 pub use synthetic::Synthetic;
 
 use thiserror::Error;

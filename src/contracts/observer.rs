@@ -38,4 +38,20 @@ pub trait Observer: Send + Sync {
 
     /// The estimates ŷ (one per observed variable) for state `x` under environment `e`.
     fn estimate(&self, x: &[f64], e: &[f64], out: &mut [f64]) -> Result<(), SensorError>;
+
+    /// A run of a stateful observer (a filter, which carries history from
+    /// step to step) from the initial state `x0` under the environment `e`,
+    /// seeded by `seed`; `None` (the default) for an observer that is a
+    /// function of `(x, e)`. In a closed loop a stateful observer's run
+    /// replaces [`Observer::estimate`].
+    fn start(&self, x0: &[f64], e: &[f64], seed: u64) -> Option<Box<dyn ObserverRun>> {
+        let _ = (x0, e, seed);
+        None
+    }
+}
+
+/// One run of a stateful observer: called once per control period, in time order.
+pub trait ObserverRun: Send {
+    /// The estimates ŷ (one per observed variable) at time `t` for the true state `x`.
+    fn estimate(&mut self, t: f64, x: &[f64], out: &mut [f64]) -> Result<(), SensorError>;
 }

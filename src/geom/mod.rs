@@ -8,7 +8,7 @@ mod sampling;
 pub use boxn::BoxN;
 pub use interval::Interval;
 pub use pipe::{Obstacle, Pipe};
-pub use sampling::{halton, mix, rng_for, Rng};
+pub use sampling::{gaussian, halton, mix, rng_for, Rng};
 
 use thiserror::Error;
 

@@ -12,6 +12,14 @@ pub fn rng_for(seed: u64, stream: u64) -> Rng {
     Rng::seed_from_u64(mix(seed, stream))
 }
 
+/// A standard normal draw (Box–Muller on two uniform draws).
+pub fn gaussian(rng: &mut Rng) -> f64 {
+    use rand::Rng as _;
+    let u: f64 = 1.0 - rng.random::<f64>();
+    let v: f64 = rng.random();
+    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+}
+
 /// Mix two 64-bit values into one (SplitMix64 finaliser over their combination).
 pub fn mix(a: u64, b: u64) -> u64 {
     let mut z = a ^ b.wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(17);

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 use super::Scenario;
 use crate::geom::{rng_for, Rng};
 use crate::reach::Stepper;
+use crate::sensors::SensorRun;
 
 /// One agent's trajectory. At a mode switch the instant appears twice: the
 /// state before the jump (old mode) and after it (new mode).
@@ -47,6 +48,7 @@ struct AgentRun<'a> {
     mode: usize,
     rng: Rng,
     last_switch: usize,
+    sensor_run: Option<Box<dyn SensorRun>>,
 }
 
 /// Simulate `scn` from the initial states `x0` (one per agent) with sensor
@@ -58,14 +60,19 @@ pub fn simulate_run(scn: &Scenario, x0: &[Vec<f64>], seed: u64) -> Run {
         .agents
         .iter()
         .enumerate()
-        .map(|(a, spec)| AgentRun {
-            stepper: Stepper::new(spec.agent.as_ref(), scn.integrator),
-            x: x0[a].clone(),
-            y: vec![0.0; x0[a].len()],
-            u: vec![0.0; spec.agent.input_dim()],
-            mode: scn.init_modes()[a],
-            rng: rng_for(seed, a as u64),
-            last_switch: 0,
+        .map(|(a, spec)| {
+            let mut rng = rng_for(seed, a as u64);
+            let sensor_run = spec.sensor.start_run(&x0[a], &mut rng);
+            AgentRun {
+                stepper: Stepper::new(spec.agent.as_ref(), scn.integrator),
+                x: x0[a].clone(),
+                y: vec![0.0; x0[a].len()],
+                u: vec![0.0; spec.agent.input_dim()],
+                mode: scn.init_modes()[a],
+                rng,
+                last_switch: 0,
+                sensor_run,
+            }
         })
         .collect();
     let mut traces: Vec<Trace> = scn
@@ -122,7 +129,11 @@ pub fn simulate_run(scn: &Scenario, x0: &[Vec<f64>], seed: u64) -> Run {
         for (a, r) in runs.iter_mut().enumerate() {
             let spec = &scn.agents[a];
             if !r.u.is_empty() && (k - r.last_switch) % scn.period_steps(a) == 0 {
-                if spec.sensor.observe(t, &r.x, &mut r.rng, &mut r.y).is_err() {
+                let seen = match r.sensor_run.as_mut() {
+                    Some(run) => run.observe(t, &r.x, &mut r.rng, &mut r.y),
+                    None => spec.sensor.observe(t, &r.x, &mut r.rng, &mut r.y),
+                };
+                if seen.is_err() {
                     r.x.fill(f64::NAN);
                 } else {
                     spec.agent.control(r.mode, t, &r.y, &mut r.u);
@@ -182,4 +193,91 @@ fn switch(scn: &Scenario, runs: &mut [AgentRun], slots: &mut [f64], k: usize) ->
         fired += 1;
     }
     fired
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::geom::Interval;
+    use crate::sensors::{Sensor, SensorError};
+
+    /// A stateful sensor that remembers the first state it saw and reports it forever.
+    struct Frozen {
+        starts: AtomicUsize,
+        observations: Arc<AtomicUsize>,
+    }
+
+    struct FrozenRun {
+        first: Option<Vec<f64>>,
+        observations: Arc<AtomicUsize>,
+    }
+
+    impl SensorRun for FrozenRun {
+        fn observe(
+            &mut self,
+            _t: f64,
+            x: &[f64],
+            _r: &mut Rng,
+            y: &mut [f64],
+        ) -> Result<(), SensorError> {
+            self.observations.fetch_add(1, Ordering::SeqCst);
+            y.copy_from_slice(self.first.get_or_insert_with(|| x.to_vec()));
+            Ok(())
+        }
+    }
+
+    impl Sensor for Frozen {
+        fn kind(&self) -> &str {
+            "frozen"
+        }
+        fn observe(
+            &self,
+            _t: f64,
+            x: &[f64],
+            _r: &mut Rng,
+            y: &mut [f64],
+        ) -> Result<(), SensorError> {
+            y.copy_from_slice(x);
+            Ok(())
+        }
+        fn observe_set(&self, _t: f64, _x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+            Err(SensorError::NoSetSemantics("frozen".into()))
+        }
+        fn start_run(&self, _x0: &[f64], _rng: &mut Rng) -> Option<Box<dyn SensorRun>> {
+            self.starts.fetch_add(1, Ordering::SeqCst);
+            Some(Box::new(FrozenRun {
+                first: None,
+                observations: self.observations.clone(),
+            }))
+        }
+    }
+
+    #[test]
+    fn a_stateful_sensor_runs_once_per_simulation_and_keeps_its_memory() {
+        let reg = crate::scenario::Registry::with_builtins();
+        let l = crate::scenario::load(std::path::Path::new("scenarios/droneracing.json"), &reg)
+            .unwrap();
+        let x0: Vec<Vec<f64>> = l.scenario.init_boxes().iter().map(|b| b.centre()).collect();
+        let ideal = simulate_run(&l.scenario, &x0, 0);
+        let frozen = Arc::new(Frozen {
+            starts: AtomicUsize::new(0),
+            observations: Arc::new(AtomicUsize::new(0)),
+        });
+        let mut s = l.scenario.clone();
+        s.agents[0].sensor = frozen.clone();
+        let run = simulate_run(&s, &x0, 0);
+        assert_eq!(frozen.starts.load(Ordering::SeqCst), 1);
+        // One observation per 0.05 s control period until the run ends or diverges.
+        let n = frozen.observations.load(Ordering::SeqCst);
+        let end = run.traces[0].points.last().unwrap()[0];
+        assert!(
+            (n as f64 - end / 0.05).abs() <= 2.0,
+            "{n} observations over {end} s"
+        );
+        // A drone that always sees its start does not follow the course.
+        assert!(ideal.satisfied && !run.satisfied);
+    }
 }

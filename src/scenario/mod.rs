@@ -5,6 +5,7 @@
 //! `docs/scenario-format.md`.
 
 mod build;
+mod lab;
 mod perception;
 mod registry;
 mod runway;

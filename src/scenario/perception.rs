@@ -102,6 +102,9 @@ impl Perception {
         let pool = match setup.distribution {
             Distribution::Uniform => None,
             Distribution::Trajectory => Some(self.trajectory_pool(scenario, setup)),
+            Distribution::ClosedLoop => {
+                return self.closed_loop_data(scenario, draw_env, n, seed, progress)
+            }
         };
         let region = match (&setup.region, &pool) {
             (Some(r), _) => r.clone(),
@@ -127,6 +130,68 @@ impl Perception {
             &opts,
             progress,
         )
+    }
+
+    /// `n` observations from closed-loop runs with the observer in the loop:
+    /// run i starts from a state uniform over the initial set and runs under
+    /// one environment, both drawn from `rng_for(seed, i)`; its observations
+    /// are taken in time order, runs in index order, until there are `n`.
+    fn closed_loop_data(
+        &self,
+        scenario: &Scenario,
+        draw_env: &(dyn Fn(&mut crate::geom::Rng) -> Vec<f64> + Sync),
+        n: usize,
+        seed: u64,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Dataset, ContractError> {
+        use rayon::prelude::*;
+        let idx = self.observer.observed();
+        let observed: Vec<String> = idx.iter().map(|&i| self.state_names[i].clone()).collect();
+        let mut d = Dataset::empty(
+            self.state_names.clone(),
+            self.environment.names().to_vec(),
+            observed,
+        );
+        let boxes = scenario.init_boxes();
+        let batch = 2 * rayon::current_num_threads().max(1);
+        let mut next = 0u64;
+        while d.len() < n {
+            let runs: Vec<(Vec<f64>, Vec<crate::sensors::Record>)> = (next..next + batch as u64)
+                .into_par_iter()
+                .map(|i| {
+                    let mut rng = crate::geom::rng_for(seed, i);
+                    let x0: Vec<Vec<f64>> =
+                        boxes.iter().map(|b| b.sample_uniform(&mut rng)).collect();
+                    let e = draw_env(&mut rng);
+                    let rec = Arc::new(crate::sensors::Recorder::new(Arc::new(
+                        ObserverSensor::new(self.observer.clone(), e.clone()),
+                    )));
+                    let mut s = scenario.clone();
+                    s.agents[self.agent].sensor = rec.clone();
+                    crate::hybrid::simulate_run(&s, &x0, crate::geom::mix(seed, i));
+                    let log = rec.take();
+                    progress(log.len() as u64);
+                    (e, log)
+                })
+                .collect();
+            next += batch as u64;
+            if runs.iter().all(|(_, log)| log.is_empty()) {
+                return Err(ContractError::invalid(
+                    "contract.distribution",
+                    "the closed-loop runs made no observations (does the agent have a controller?)",
+                ));
+            }
+            for (e, log) in runs {
+                for (_, x, y) in log {
+                    if d.len() == n {
+                        break;
+                    }
+                    let est: Vec<f64> = idx.iter().map(|&i| y[i]).collect();
+                    d.push(&x, &e, &est);
+                }
+            }
+        }
+        Ok(d)
     }
 
     /// The states of closed-loop runs with the ideal sensor from the initial set.

@@ -190,6 +190,7 @@ impl Registry {
         });
         r.register_observer("synthetic", synthetic_observer);
         r.register_observer("runway-camera", super::runway::runway_camera);
+        r.register_observer("lab-camera", super::lab::lab_camera);
         r
     }
 

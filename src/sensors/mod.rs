@@ -9,13 +9,17 @@
 pub mod camera;
 mod contract;
 mod ideal;
+pub mod lab;
 mod noisy;
 mod observer;
+mod recorder;
+pub mod render;
 
 pub use contract::ContractSensor;
 pub use ideal::Ideal;
 pub use noisy::NoisyBox;
 pub use observer::ObserverSensor;
+pub use recorder::{Record, Recorder};
 
 use thiserror::Error;
 
@@ -112,4 +116,26 @@ pub trait Sensor: Send + Sync {
     fn is_exact(&self) -> bool {
         false
     }
+
+    /// The per-run memory of a stateful sensor (a filter that carries history
+    /// from one observation to the next), started at the initial state `x0`;
+    /// its seed comes from `rng`, the run's stream for this agent. `None`
+    /// (the default) for a memoryless sensor. A simulation that gets one
+    /// observes through it instead of [`Sensor::observe`].
+    fn start_run(&self, x0: &[f64], rng: &mut Rng) -> Option<Box<dyn SensorRun>> {
+        let _ = (x0, rng);
+        None
+    }
+}
+
+/// One run of a stateful sensor: observations in time order.
+pub trait SensorRun: Send {
+    /// One observation `y` of the state `x` at time `t`.
+    fn observe(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        rng: &mut Rng,
+        y: &mut [f64],
+    ) -> Result<(), SensorError>;
 }

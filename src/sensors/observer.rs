@@ -2,8 +2,8 @@
 
 use std::sync::Arc;
 
-use super::{Sensor, SensorError};
-use crate::contracts::Observer;
+use super::{Sensor, SensorError, SensorRun};
+use crate::contracts::{Observer, ObserverRun};
 use crate::geom::{Interval, Rng};
 
 /// The observer ĥ(·, e) at the environment `e`, as a sensor for simulation.
@@ -48,6 +48,15 @@ impl Sensor for ObserverSensor {
         Ok(())
     }
 
+    fn start_run(&self, x0: &[f64], rng: &mut Rng) -> Option<Box<dyn SensorRun>> {
+        use rand::RngCore;
+        let run = self.observer.start(x0, &self.env, rng.next_u64())?;
+        Some(Box::new(ObserverSensorRun {
+            run,
+            observed: self.observer.observed().to_vec(),
+        }))
+    }
+
     fn observe_set(&self, _t: f64, _x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
         Err(SensorError::NoSetSemantics(
             self.observer.kind().to_string(),
@@ -58,5 +67,29 @@ impl Sensor for ObserverSensor {
         Err(SensorError::NoSetSemantics(
             self.observer.kind().to_string(),
         ))
+    }
+}
+
+/// A stateful observer's run as a sensor run: the observed states replaced by the estimates.
+struct ObserverSensorRun {
+    run: Box<dyn ObserverRun>,
+    observed: Vec<usize>,
+}
+
+impl SensorRun for ObserverSensorRun {
+    fn observe(
+        &mut self,
+        t: f64,
+        x: &[f64],
+        _rng: &mut Rng,
+        y: &mut [f64],
+    ) -> Result<(), SensorError> {
+        y.copy_from_slice(x);
+        let mut est = vec![0.0; self.observed.len()];
+        self.run.estimate(t, x, &mut est)?;
+        for (&i, v) in self.observed.iter().zip(est) {
+            y[i] = v;
+        }
+        Ok(())
     }
 }

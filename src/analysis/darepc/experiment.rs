@@ -4,7 +4,7 @@
 //! E0 \ Ẽ (how many violate R); for a counterexample, simulations from X_c
 //! under its Ẽ.
 
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use rand::Rng as _;
 use rayon::prelude::*;
@@ -13,10 +13,10 @@ use serde::{Deserialize, Serialize};
 use super::{DarepcResult, EnvGrid, Partition};
 use crate::analysis::verify::points_in_tubes;
 use crate::contracts::Contract;
-use crate::geom::{mix, rng_for, BoxN, Interval, Rng};
+use crate::geom::{mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, Run, Scenario};
 use crate::scenario::Perception;
-use crate::sensors::{ObserverSensor, Sensor, SensorError};
+use crate::sensors::{ObserverSensor, Recorder};
 
 /// How many validation runs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -71,31 +71,6 @@ pub struct Validation {
     pub outside_violated: usize,
     /// Seconds.
     pub wall_time_s: f64,
-}
-
-/// A sensor that records what the observer returned.
-struct Recording {
-    inner: ObserverSensor,
-    log: Mutex<Vec<(Vec<f64>, Vec<f64>)>>,
-}
-
-impl Sensor for Recording {
-    fn kind(&self) -> &str {
-        self.inner.kind()
-    }
-
-    fn observe(&self, t: f64, x: &[f64], rng: &mut Rng, y: &mut [f64]) -> Result<(), SensorError> {
-        self.inner.observe(t, x, rng, y)?;
-        self.log
-            .lock()
-            .expect("not poisoned")
-            .push((x.to_vec(), y.to_vec()));
-        Ok(())
-    }
-
-    fn observe_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-        self.inner.observe_set(t, x)
-    }
 }
 
 /// Run the validation of `result` (see the module documentation); `tick` is called per finished run.
@@ -191,18 +166,18 @@ fn checked_run(
     x0: &[Vec<f64>],
     seed: u64,
 ) -> CheckedRun {
-    let rec = Arc::new(Recording {
-        inner: ObserverSensor::new(perception.observer.clone(), env.clone()),
-        log: Mutex::new(Vec::new()),
-    });
+    let rec = Arc::new(Recorder::new(Arc::new(ObserverSensor::new(
+        perception.observer.clone(),
+        env.clone(),
+    ))));
     let mut s = scn.clone();
     s.agents[perception.agent].sensor = rec.clone();
     let run = simulate_run(&s, x0, seed);
-    let log = rec.log.lock().expect("not poisoned");
+    let log = rec.take();
     let idx = perception.observer.observed();
     let conforming = log
         .iter()
-        .filter(|(x, y)| {
+        .filter(|(_, x, y)| {
             let est: Vec<f64> = idx.iter().map(|&i| y[i]).collect();
             contract.holds(x, &est)
         })

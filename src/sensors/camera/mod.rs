@@ -8,25 +8,22 @@
 
 pub mod dataset;
 pub mod keypoint;
-mod montage;
 pub mod network;
 mod observer;
 #[cfg(feature = "opencv")]
 pub mod opencv_pnp;
 #[cfg(feature = "onnxruntime")]
 mod ort_net;
-mod pinhole;
 pub mod pnp;
 mod render;
 mod scene;
 
-pub use montage::montage;
-pub use observer::{Detection, RunwayCamera, RunwayCameraOptions, ESTIMATED};
-pub use pinhole::{CameraPose, PinholeCamera};
-pub use render::{noise_seed, Lighting, Renderer, SUN_TOP};
-pub use scene::{
-    keypoints, Keypoint, Material, Quad, Runway, Scene, HALF_WIDTH, RUNWAY_END, THRESHOLD,
+pub use crate::sensors::render::{
+    montage, noise_seed, CameraPose, Material, PinholeCamera, Polygon,
 };
+pub use observer::{Detection, RunwayCamera, RunwayCameraOptions, ESTIMATED};
+pub use render::{Lighting, Renderer, SUN_TOP};
+pub use scene::{keypoints, Keypoint, Runway, Scene, HALF_WIDTH, RUNWAY_END, THRESHOLD};
 
 use nalgebra::Point3;
 

@@ -1,6 +1,7 @@
-//! Rendering the runway scene with `tiny-skia`: every ground quad is clipped
-//! at the camera's near plane, projected and filled; its colour comes from a
-//! physically motivated lighting model evaluated at its centre.
+//! Rendering the runway scene with the shared renderer ([`crate::sensors::render`]):
+//! every ground polygon is clipped at the camera's near plane, projected and
+//! filled; its colour comes from a physically motivated lighting model
+//! evaluated at its centre.
 //!
 //! Lighting under the environment ⟨ambient, sun⟩:
 //!
@@ -23,13 +24,13 @@
 
 use nalgebra::{Point3, Vector3};
 use tiny_skia::{
-    Color, FillRule, GradientStop, LinearGradient, Paint, PathBuilder, Pixmap, Point,
-    RadialGradient, Rect, Shader, SpreadMode, Transform,
+    GradientStop, Paint, Pixmap, Point, RadialGradient, Rect, Shader, SpreadMode, Transform,
 };
 
-use super::pinhole::{CameraPose, PinholeCamera};
-use super::scene::{Material, Quad, Scene};
-use crate::geom::mix;
+use super::scene::Scene;
+use crate::sensors::render::{
+    self, add_noise, colour, CameraPose, Fog, Lights, Material, PinholeCamera, Polygon,
+};
 
 /// The AutoLand environment: ambient light and the sun's elevation.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -83,60 +84,36 @@ impl Lighting {
         )
     }
 
-    /// Linear RGB of a ground point of `material` at `p` seen from `eye`.
-    fn shade(&self, m: &Material, p: &Point3<f64>, eye: &Point3<f64>) -> [f64; 3] {
+    /// Aerial perspective: colours blend towards the horizon's with distance.
+    fn haze(&self) -> Fog {
+        Fog {
+            colour: self.sky().1,
+            distance: HAZE_M,
+        }
+    }
+}
+
+impl Lights for Lighting {
+    /// Sky light and sun on the ground: diffuse plus a Blinn–Phong glint.
+    fn shade(
+        &self,
+        m: &Material,
+        p: &Point3<f64>,
+        n: &Vector3<f64>,
+        eye: &Point3<f64>,
+    ) -> [f64; 3] {
         let l = self.sun_direction();
-        let n = Vector3::z();
-        let irr = self.ambient * (0.55 + SUN * l.dot(&n).max(0.0));
+        let irr = self.ambient * (0.55 + SUN * l.dot(n).max(0.0));
         let v = (eye - p).normalize();
         let h = (l + v).normalize();
         // The glint fades in as the sun rises above the horizon.
         let up = ((self.sun_elevation() + 0.02) / 0.07).clamp(0.0, 1.0);
-        let spec = m.specular * self.sun_intensity() * up * h.dot(&n).max(0.0).powf(m.shininess);
-        let d = (eye - p).norm();
-        let fog = 1.0 - (-d / HAZE_M).exp();
-        let (_, horizon) = self.sky();
-        let mut c = [0.0; 3];
-        for i in 0..3 {
-            let lit = m.albedo[i] * irr + spec;
-            c[i] = lit * (1.0 - fog) + horizon[i] * fog;
-        }
-        c
+        let spec = m.specular * self.sun_intensity() * up * h.dot(n).max(0.0).powf(m.shininess);
+        m.albedo.map(|a| a * irr + spec)
     }
 }
 
-/// Linear [0, ∞) to an 8-bit sRGB-ish value (gamma 2.2, clipped: bright glare saturates).
-fn encode(v: f64) -> u8 {
-    (v.clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0).round() as u8
-}
-
-fn colour(c: [f64; 3], alpha: f64) -> Color {
-    Color::from_rgba8(
-        encode(c[0]),
-        encode(c[1]),
-        encode(c[2]),
-        (alpha.clamp(0.0, 1.0) * 255.0).round() as u8,
-    )
-}
-
-/// Clip a polygon (camera frame) to z ≥ NEAR (Sutherland–Hodgman).
-fn clip_near(poly: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
-    let mut out = Vec::with_capacity(poly.len() + 2);
-    for i in 0..poly.len() {
-        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
-        let (ia, ib) = (a.z >= NEAR, b.z >= NEAR);
-        if ia {
-            out.push(a);
-        }
-        if ia != ib {
-            let t = (NEAR - a.z) / (b.z - a.z);
-            out.push(a + (b - a) * t);
-        }
-    }
-    out
-}
-
-/// A renderer of the scene through a camera.
+/// A renderer of the runway scene through a camera.
 pub struct Renderer<'a> {
     /// The scene.
     pub scene: &'a Scene,
@@ -145,117 +122,54 @@ pub struct Renderer<'a> {
 }
 
 impl Renderer<'_> {
-    /// Clip, project and fill a ground quad in a flat colour (skipped when out of view).
-    fn fill(&self, pix: &mut Pixmap, pose: &CameraPose, q: &Quad, c: [f64; 3], anti_alias: bool) {
-        let cam: Vec<Vector3<f64>> = q
-            .corners
-            .iter()
-            .map(|c| pose.to_camera(&Point3::new(c[0], c[1], 0.0)))
-            .collect();
-        let pts: Vec<_> = clip_near(&cam)
-            .iter()
-            .filter_map(|c| self.camera.project_camera(c))
-            .collect();
-        if pts.len() < 3 {
-            return;
-        }
-        let (w, h) = (self.camera.width as f64, self.camera.height as f64);
-        let (x0, x1) = pts
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-                (a.min(p.x), b.max(p.x))
-            });
-        let (y0, y1) = pts
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-                (a.min(p.y), b.max(p.y))
-            });
-        if x1 < 0.0 || y1 < 0.0 || x0 > w || y0 > h {
-            return;
-        }
-        let mut pb = PathBuilder::new();
-        pb.move_to(pts[0].x as f32, pts[0].y as f32);
-        for p in &pts[1..] {
-            pb.line_to(p.x as f32, p.y as f32);
-        }
-        pb.close();
-        let Some(path) = pb.finish() else { return };
-        let mut paint = Paint::default();
-        paint.set_color(colour(c, 1.0));
-        paint.anti_alias = anti_alias;
-        pix.fill_path(
-            &path,
-            &paint,
-            FillRule::Winding,
-            Transform::identity(),
-            None,
-        );
-    }
-
-    /// A ground quad shaded at its centre.
-    fn fill_quad(&self, pix: &mut Pixmap, pose: &CameraPose, q: &Quad, light: &Lighting) {
-        let c = light.shade(&q.material, &q.centre(), &pose.centre);
-        self.fill(pix, pose, q, c, true);
-    }
-
     /// Render the view from `pose` under `light`; `noise_seed` seeds the sensor noise.
     pub fn render(&self, pose: &CameraPose, light: &Lighting, noise_seed: u64) -> Pixmap {
         let (w, h) = (self.camera.width, self.camera.height);
         let mut pix = Pixmap::new(w, h).expect("a non-empty image");
-        // Sky: zenith to horizon colour, top to bottom.
+        // Sky: zenith to horizon colour, top to bottom. Only the rows above
+        // the horizon (y = c_y + f tan θ with no roll), down to past the far
+        // ground's edge (at most z / 60 km below the horizon): the ground
+        // covers the rest.
         let (zenith, horizon) = light.sky();
-        let paint = Paint {
-            shader: LinearGradient::new(
-                Point::from_xy(0.0, 0.0),
-                Point::from_xy(0.0, h as f32),
-                vec![
-                    GradientStop::new(0.0, colour(zenith, 1.0)),
-                    GradientStop::new(1.0, colour(horizon, 1.0)),
-                ],
-                SpreadMode::Pad,
-                Transform::identity(),
-            )
-            .unwrap_or(Shader::SolidColor(colour(horizon, 1.0))),
-            ..Paint::default()
-        };
-        // Only the rows above the horizon (y = c_y + f tan θ with no roll),
-        // down to past the far ground's edge (at most z / 60 km below the
-        // horizon): the ground covers the rest.
         let f = pose.forward();
         let theta = f.z.clamp(-1.0, 1.0).asin();
         let edge = pose.centre.z.abs() / FAR_GROUND_M / theta.cos().powi(2);
         let horizon_row =
             self.camera.principal().1 + self.camera.focal * (theta.tan() + edge) + 8.0;
         let rows = horizon_row.clamp(0.0, h as f64).ceil() as f32;
-        if let Some(sky) = Rect::from_xywh(0.0, 0.0, w as f32, rows) {
-            pix.fill_rect(sky, &paint, Transform::identity(), None);
-        }
+        render::fill_rows(&mut pix, rows, zenith, horizon);
         // Far ground to 60 km around the camera, then fields, runway, markings.
-        let (cx, cy) = (pose.centre.x, pose.centre.y);
-        let r = FAR_GROUND_M;
-        let far = Quad::rect(cx - r, cx + r, cy - r, cy + r, self.scene.far_ground);
-        self.fill_far(&mut pix, pose, &far, light);
-        for q in self
-            .scene
-            .ground
-            .iter()
-            .chain(&self.scene.runway.surface)
-            .chain(&self.scene.runway.markings)
-        {
-            self.fill_quad(&mut pix, pose, q, light);
-        }
+        self.fill_far(&mut pix, pose, light);
+        let fog = light.haze();
+        render::draw(
+            &mut pix,
+            &self.camera,
+            pose,
+            self.scene
+                .ground
+                .iter()
+                .chain(&self.scene.runway.surface)
+                .chain(&self.scene.runway.markings),
+            light,
+            &fog,
+            NEAR,
+        );
         self.bloom(&mut pix, pose, light);
         add_noise(&mut pix, noise_seed);
         pix
     }
 
     /// The far ground, shaded as seen 6 km ahead (the fields cover the near ground).
-    fn fill_far(&self, pix: &mut Pixmap, pose: &CameraPose, q: &Quad, light: &Lighting) {
+    fn fill_far(&self, pix: &mut Pixmap, pose: &CameraPose, light: &Lighting) {
+        let (cx, cy) = (pose.centre.x, pose.centre.y);
+        let r = FAR_GROUND_M;
+        let far = Polygon::ground_rect(cx - r, cx + r, cy - r, cy + r, self.scene.far_ground);
         let mut p = pose.centre;
         p.z = 0.0;
         p.x += 6000.0;
-        let c = light.shade(&q.material, &p, &pose.centre);
-        self.fill(pix, pose, q, c, false);
+        let lit = light.shade(&far.material, &p, &Vector3::z(), &pose.centre);
+        let c = light.haze().apply(lit, (pose.centre - p).norm());
+        render::fill_polygon(pix, &self.camera, pose, &far.vertices, c, false, NEAR);
     }
 
     /// Glow around the sun's image position and a veil, when the sun is near the view.
@@ -308,53 +222,3 @@ impl Renderer<'_> {
 
 /// Half-side of the far-ground square around the camera (m).
 const FAR_GROUND_M: f64 = 60_000.0;
-
-/// Multiplier and increment of the noise's linear congruential generator.
-const LCG: (u64, u64) = (6364136223846793005, 1442695040888963407);
-/// Colour channels drawn per block of the noise loop (8 pixels × RGB).
-const LANES: usize = 24;
-
-/// Uniform ±4/255 noise per pixel and channel, from a hash of `seed`: the
-/// k-th colour channel (alpha skipped) gets the k-th output of an LCG. The
-/// stream is run as 24 interleaved lanes (each jumping 24 steps at a time),
-/// which gives the same numbers without one long dependency chain.
-fn add_noise(pix: &mut Pixmap, seed: u64) {
-    let (a, c) = LCG;
-    let mut lanes = [0u64; LANES];
-    let mut h = mix(seed, 0x006e_6f69_7365);
-    for l in lanes.iter_mut() {
-        h = h.wrapping_mul(a).wrapping_add(c);
-        *l = h;
-    }
-    // h ↦ a^24 h + c (a^23 + … + 1): 24 steps at once.
-    let (mut ja, mut jc) = (1u64, 0u64);
-    for _ in 0..LANES {
-        ja = ja.wrapping_mul(a);
-        jc = jc.wrapping_mul(a).wrapping_add(c);
-    }
-    let noise = |h: u64| ((h >> 33) % 9) as i16 - 4;
-    let data = pix.data_mut();
-    let mut blocks = data.chunks_exact_mut(4 * LANES / 3);
-    for block in &mut blocks {
-        for (k, l) in lanes.iter_mut().enumerate() {
-            let b = &mut block[4 * (k / 3) + k % 3];
-            *b = (*b as i16 + noise(*l)).clamp(0, 255) as u8;
-            *l = l.wrapping_mul(ja).wrapping_add(jc);
-        }
-    }
-    for (k, b) in blocks
-        .into_remainder()
-        .chunks_exact_mut(4)
-        .flat_map(|px| px.iter_mut().take(3))
-        .enumerate()
-    {
-        *b = (*b as i16 + noise(lanes[k])).clamp(0, 255) as u8;
-    }
-}
-
-/// The seed of the sensor noise for a state and environment: a hash of their bits.
-pub fn noise_seed(x: &[f64], e: &[f64]) -> u64 {
-    x.iter()
-        .chain(e)
-        .fold(0x9e37_79b9_7f4a_7c15, |h, v| mix(h, v.to_bits()))
-}

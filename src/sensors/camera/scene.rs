@@ -10,64 +10,29 @@
 
 use nalgebra::Point3;
 
-/// What a surface is made of (albedo RGB, specular weight, shininess).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Material {
-    /// Diffuse albedo, linear RGB in [0, 1].
-    pub albedo: [f64; 3],
-    /// Specular (glossy) weight.
-    pub specular: f64,
-    /// Blinn–Phong exponent.
-    pub shininess: f64,
-}
+use crate::sensors::render::{Material, Polygon};
 
 /// Asphalt.
 pub const ASPHALT: Material = Material {
     albedo: [0.16, 0.16, 0.17],
     specular: 0.9,
     shininess: 30.0,
+    emission: 0.0,
 };
 /// White runway paint.
 pub const PAINT: Material = Material {
     albedo: [0.85, 0.85, 0.82],
     specular: 0.9,
     shininess: 30.0,
+    emission: 0.0,
 };
 /// Mown grass of the runway strip.
 pub const GRASS: Material = Material {
     albedo: [0.22, 0.36, 0.15],
     specular: 0.02,
     shininess: 8.0,
+    emission: 0.0,
 };
-
-/// A flat quadrilateral on the ground (z = 0), corners counter-clockwise seen from above.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Quad {
-    /// Corners (x, y).
-    pub corners: [[f64; 2]; 4],
-    /// Its material.
-    pub material: Material,
-}
-
-impl Quad {
-    /// An axis-aligned rectangle `[x0, x1] × [y0, y1]`.
-    pub fn rect(x0: f64, x1: f64, y0: f64, y1: f64, material: Material) -> Quad {
-        Quad {
-            corners: [[x0, y0], [x1, y0], [x1, y1], [x0, y1]],
-            material,
-        }
-    }
-
-    /// Its centre.
-    pub fn centre(&self) -> Point3<f64> {
-        let (mut x, mut y) = (0.0, 0.0);
-        for c in &self.corners {
-            x += c[0] / 4.0;
-            y += c[1] / 4.0;
-        }
-        Point3::new(x, y, 0.0)
-    }
-}
 
 /// A named runway keypoint.
 #[derive(Clone, Debug, PartialEq)]
@@ -88,9 +53,9 @@ pub const RUNWAY_END: f64 = 2600.0;
 /// The runway surface, in tiles (so lighting can vary along it), and its markings.
 pub struct Runway {
     /// Asphalt tiles.
-    pub surface: Vec<Quad>,
+    pub surface: Vec<Polygon>,
     /// Painted markings, drawn over the surface.
-    pub markings: Vec<Quad>,
+    pub markings: Vec<Polygon>,
 }
 
 fn runway() -> Runway {
@@ -101,7 +66,7 @@ fn runway() -> Runway {
         let x1 = (x + tile).min(RUNWAY_END);
         for k in 0..3 {
             let y0 = -HALF_WIDTH + k as f64 * 15.0;
-            surface.push(Quad::rect(x, x1, y0, y0 + 15.0, ASPHALT));
+            surface.push(Polygon::ground_rect(x, x1, y0, y0 + 15.0, ASPHALT));
         }
         x = x1;
     }
@@ -110,7 +75,7 @@ fn runway() -> Runway {
     for k in 0..6 {
         let c = 3.15 + 3.6 * k as f64;
         for s in [-1.0, 1.0] {
-            m.push(Quad::rect(
+            m.push(Polygon::ground_rect(
                 THRESHOLD + 6.0,
                 THRESHOLD + 36.0,
                 s * c - 0.9,
@@ -122,18 +87,24 @@ fn runway() -> Runway {
     // Edge lines.
     for s in [-1.0f64, 1.0] {
         let (a, b) = (s * (HALF_WIDTH - 0.9), s * HALF_WIDTH);
-        m.push(Quad::rect(THRESHOLD, RUNWAY_END, a.min(b), a.max(b), PAINT));
+        m.push(Polygon::ground_rect(
+            THRESHOLD,
+            RUNWAY_END,
+            a.min(b),
+            a.max(b),
+            PAINT,
+        ));
     }
     // Centreline: 30 m stripes, 20 m gaps.
     let mut x = THRESHOLD + 60.0;
     while x + 30.0 <= RUNWAY_END - 60.0 {
-        m.push(Quad::rect(x, x + 30.0, -0.45, 0.45, PAINT));
+        m.push(Polygon::ground_rect(x, x + 30.0, -0.45, 0.45, PAINT));
         x += 50.0;
     }
     // Aiming-point markings.
     for s in [-1.0f64, 1.0] {
         let (a, b) = (s * 9.0, s * 19.0);
-        m.push(Quad::rect(-30.0, 30.0, a.min(b), a.max(b), PAINT));
+        m.push(Polygon::ground_rect(-30.0, 30.0, a.min(b), a.max(b), PAINT));
     }
     // Touchdown-zone markings: (stripes per side, distance from the threshold).
     for (n, d) in [(3, 150.0), (2, 250.0), (2, 550.0), (1, 700.0), (1, 850.0)] {
@@ -141,7 +112,7 @@ fn runway() -> Runway {
             let c = 5.5 + 3.0 * j as f64;
             for s in [-1.0f64, 1.0] {
                 let (a, b) = (s * (c - 0.9), s * (c + 0.9));
-                m.push(Quad::rect(
+                m.push(Polygon::ground_rect(
                     THRESHOLD + d,
                     THRESHOLD + d + 22.5,
                     a.min(b),
@@ -186,7 +157,7 @@ pub struct Scene {
     /// The runway.
     pub runway: Runway,
     /// The grass strip and fields around the runway, drawn first.
-    pub ground: Vec<Quad>,
+    pub ground: Vec<Polygon>,
     /// Ground colour far away (to the horizon).
     pub far_ground: Material,
 }
@@ -214,7 +185,7 @@ impl Default for Scene {
                 } else {
                     [0.42 + 0.1 * v, 0.38 + 0.08 * v, 0.22]
                 };
-                ground.push(Quad::rect(
+                ground.push(Polygon::ground_rect(
                     x0,
                     x0 + f,
                     y0,
@@ -223,11 +194,12 @@ impl Default for Scene {
                         albedo,
                         specular: 0.02,
                         shininess: 8.0,
+                        emission: 0.0,
                     },
                 ));
             }
         }
-        ground.push(Quad::rect(
+        ground.push(Polygon::ground_rect(
             THRESHOLD - 300.0,
             RUNWAY_END + 300.0,
             -150.0,
@@ -237,11 +209,7 @@ impl Default for Scene {
         Scene {
             runway: runway(),
             ground,
-            far_ground: Material {
-                albedo: [0.25, 0.30, 0.18],
-                specular: 0.0,
-                shininess: 1.0,
-            },
+            far_ground: Material::matte([0.25, 0.30, 0.18]),
         }
     }
 }

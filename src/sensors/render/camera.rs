@@ -1,4 +1,4 @@
-//! The aircraft's forward camera: a pinhole with the OpenCV convention
+//! The pinhole camera of both case studies: the OpenCV convention
 //! (x right, y down, z along the optical axis), mounted along the body axis.
 
 use nalgebra::{Matrix3, Point2, Point3, Vector3};

@@ -1,0 +1,51 @@
+//! The DroneRace perception: one camera view, one particle view, and one
+//! filter step (predict + render and weigh every particle in parallel +
+//! resample) at the default 64 particles.
+
+use std::sync::Arc;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use versa::agents::Course;
+use versa::sensors::lab::{
+    default_model, image_seed, FilterOptions, LabLighting, LabScene, Motion, ParticleFilter,
+};
+
+fn bench(c: &mut Criterion) {
+    let model = Arc::new(default_model(
+        LabScene::new(&Course::lab()),
+        FilterOptions::default(),
+    ));
+    let pose = [-0.84, -0.05, -0.33, 0.61];
+    let light = LabLighting::default();
+    let seed = image_seed(&pose, &light);
+    c.bench_function("lab camera view 160x120", |b| {
+        b.iter(|| model.observe(&pose, &light, seed))
+    });
+    c.bench_function("particle view 40x30", |b| {
+        b.iter(|| model.predict_view(&pose))
+    });
+    let image = model.observe(&pose, &light, seed);
+    let motion = Motion {
+        forward: 0.0,
+        left: 0.0,
+        up: 0.0,
+        yaw_rate: 0.0,
+    };
+    let mut filter = ParticleFilter::new(model.clone(), pose, 1);
+    c.bench_function(
+        &format!("filter step ({} particles)", model.options.particles),
+        |b| {
+            b.iter(|| {
+                filter.predict(&motion, 0.05);
+                filter.correct(&image)
+            })
+        },
+    );
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(30);
+    targets = bench
+}
+criterion_main!(benches);
