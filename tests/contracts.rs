@@ -425,3 +425,32 @@ fn trajectory_data_come_from_closed_loop_runs() {
     let c = p.learn_on(&data, &data, &p.environment).unwrap();
     assert!(c.region.contains_point(data.x(0)));
 }
+
+#[test]
+fn closed_loop_data_runs_the_filter_in_the_loop_per_environment() {
+    // DroneRace's contract data: 40 observations per closed-loop run with the
+    // particle filter in the loop, one environment per run.
+    let l = scenario::load(
+        &PathBuf::from("scenarios/droneracing.json"),
+        &Registry::with_builtins(),
+    )
+    .unwrap();
+    let p = l.perception.clone().unwrap();
+    let env = p.environment.clone();
+    let d = p.draw(&l.scenario, &env, 100, 5, &|_| {}).unwrap();
+    assert_eq!(d.len(), 100);
+    let mut envs: Vec<Vec<f64>> = (0..d.len()).map(|i| d.e(i).to_vec()).collect();
+    envs.dedup();
+    assert_eq!(envs.len(), 3, "40 + 40 + 20 observations from three runs");
+    // A run's 40 observations are spread over it: the drone's y climbs
+    // along the course from the start to past the last gate.
+    let ys: Vec<f64> = (0..40).map(|i| d.x(i)[4]).collect();
+    assert!(
+        ys.windows(2).filter(|w| w[1] > w[0]).count() >= 35,
+        "{ys:?}"
+    );
+    assert!(ys[39] - ys[0] > 4.0, "{ys:?}");
+    // The same seed gives the same data.
+    let again = p.draw(&l.scenario, &env, 100, 5, &|_| {}).unwrap();
+    assert!((0..100).all(|i| again.y(i) == d.y(i) && again.x(i) == d.x(i)));
+}

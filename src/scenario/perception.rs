@@ -56,6 +56,8 @@ pub struct ContractSetup {
     pub distribution: Distribution,
     /// Closed-loop runs for the trajectory distribution.
     pub runs: usize,
+    /// Observations kept per run for the closed-loop distribution (`None`: all).
+    pub per_run: Option<usize>,
     /// Training samples.
     pub samples: usize,
     /// Validation samples.
@@ -103,7 +105,7 @@ impl Perception {
             Distribution::Uniform => None,
             Distribution::Trajectory => Some(self.trajectory_pool(scenario, setup)),
             Distribution::ClosedLoop => {
-                return self.closed_loop_data(scenario, draw_env, n, seed, progress)
+                return self.closed_loop_data(scenario, setup, draw_env, n, seed, progress)
             }
         };
         let region = match (&setup.region, &pool) {
@@ -135,10 +137,12 @@ impl Perception {
     /// `n` observations from closed-loop runs with the observer in the loop:
     /// run i starts from a state uniform over the initial set and runs under
     /// one environment, both drawn from `rng_for(seed, i)`; its observations
-    /// are taken in time order, runs in index order, until there are `n`.
+    /// (all, or `per_run` of them stratified in time) are taken in time
+    /// order, runs in index order, until there are `n`.
     fn closed_loop_data(
         &self,
         scenario: &Scenario,
+        setup: &ContractSetup,
         draw_env: &(dyn Fn(&mut crate::geom::Rng) -> Vec<f64> + Sync),
         n: usize,
         seed: u64,
@@ -169,7 +173,18 @@ impl Perception {
                     let mut s = scenario.clone();
                     s.agents[self.agent].sensor = rec.clone();
                     crate::hybrid::simulate_run(&s, &x0, crate::geom::mix(seed, i));
-                    let log = rec.take();
+                    let mut log = rec.take();
+                    if let Some(k) = setup.per_run.filter(|&k| k < log.len()) {
+                        // One observation from each of k equal stretches of the run.
+                        let len = log.len();
+                        let picks: Vec<usize> = (0..k)
+                            .map(|j| {
+                                let u: f64 = rand::Rng::random(&mut rng);
+                                (((j as f64 + u) * len as f64 / k as f64) as usize).min(len - 1)
+                            })
+                            .collect();
+                        log = picks.into_iter().map(|p| log[p].clone()).collect();
+                    }
                     progress(log.len() as u64);
                     (e, log)
                 })
@@ -409,6 +424,15 @@ fn setup(c: &ContractFile, names: &[String], seed: u64) -> Result<ContractSetup,
             "only the trajectory distribution takes runs",
         ));
     }
+    if c.per_run.is_some() && c.distribution != Distribution::ClosedLoop {
+        return Err(bad(
+            "contract.per_run",
+            "only the closed-loop distribution takes per_run",
+        ));
+    }
+    if c.per_run == Some(0) {
+        return Err(bad("contract.per_run", "must be at least 1"));
+    }
     let runs = c.runs.unwrap_or(50);
     if runs == 0 {
         return Err(bad("contract.runs", "must be at least 1"));
@@ -418,6 +442,7 @@ fn setup(c: &ContractFile, names: &[String], seed: u64) -> Result<ContractSetup,
         region,
         distribution: c.distribution.clone(),
         runs,
+        per_run: c.per_run,
         samples,
         validation: match c.validation {
             Some(0) => {

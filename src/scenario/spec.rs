@@ -106,12 +106,15 @@ pub struct ContractFile {
     /// The state region X̃ sampled: `state: [lo, hi]` or `state: value` (uniform distribution).
     #[serde(default)]
     pub region: Option<Map<String, Value>>,
-    /// `uniform` over the region, or `trajectory`: states of closed-loop runs from the initial set.
+    /// `uniform` over the region, `trajectory`: states of closed-loop runs from the initial set, or `closed-loop`: the observer in the loop.
     #[serde(default)]
     pub distribution: crate::contracts::Distribution,
     /// Closed-loop runs for the `trajectory` distribution.
     #[serde(default)]
     pub runs: Option<usize>,
+    /// Observations kept per run for the `closed-loop` distribution (spread over the run; default all).
+    #[serde(default)]
+    pub per_run: Option<usize>,
     /// Training samples (default: Proposition 2's n for epsilon and delta).
     #[serde(default)]
     pub samples: Option<usize>,

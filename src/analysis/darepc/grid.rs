@@ -9,10 +9,11 @@
 //! conforms less than the contract aims for (it *violates*); a high score
 //! below 1 means its samples sit near the edge of M(x) (it *widens* the
 //! contract). Each call removes the `fraction` of the kept cells with the
-//! highest scores (at least one; ties go to the cell farther from e_d), never
-//! the nominal cell, and a cell without samples first (there is no evidence
-//! for it). The kept set only shrinks, and repeated calls end at the nominal
-//! cell alone.
+//! highest scores among the cells with samples (at least one; ties go to the
+//! cell farther from e_d), never the nominal cell; besides these it removes
+//! every kept cell without samples (nothing supports the contract there, and
+//! removing one alone would not change the contract). The kept set only
+//! shrinks, and repeated calls end at the nominal cell alone.
 
 use serde::{Deserialize, Serialize};
 
@@ -304,7 +305,7 @@ impl EnvGrid {
                 ratios[c].push(ratio(contract, data.x(i), data.y(i)));
             }
         }
-        let mut scored: Vec<(usize, f64, f64)> = self
+        let scored: Vec<(usize, f64, f64)> = self
             .cells
             .iter()
             .enumerate()
@@ -318,15 +319,23 @@ impl EnvGrid {
         if scored.is_empty() {
             return 0;
         }
+        // Cells without samples go with every call; the fraction is of the others.
+        let (empty, mut scored): (Vec<_>, Vec<_>) = scored
+            .into_iter()
+            .partition(|&(c, _, _)| ratios[c].is_empty());
         scored.sort_by(|a, b| b.1.total_cmp(&a.1).then(b.2.total_cmp(&a.2)));
-        let kept = self.kept();
-        let k = ((fraction * kept as f64).ceil() as usize).clamp(1, scored.len());
+        let with_data = scored.len() + usize::from(!ratios[self.nominal].is_empty());
+        let k = if scored.is_empty() {
+            0
+        } else {
+            ((fraction * with_data as f64).ceil() as usize).clamp(1, scored.len())
+        };
         self.shrinks += 1;
-        for &(c, score, _) in &scored[..k] {
+        for &(c, score, _) in empty.iter().chain(&scored[..k]) {
             self.cells[c].removed_at = Some(self.shrinks);
-            self.cells[c].score = Some(score);
+            self.cells[c].score = score.is_finite().then_some(score);
         }
-        k
+        empty.len() + k
     }
 }
 
