@@ -197,3 +197,35 @@ fn the_scenario_files_hold_the_documented_requirements() {
         }
     }
 }
+
+#[test]
+fn the_drone_switches_within_its_entry_distance_of_each_gate() {
+    // The quadrotor's transitions carry an entry condition (at most 5 cm
+    // past the gate's plane when it switches) that the reach tree uses to
+    // narrow the jump sets; every simulated switch must satisfy it.
+    let l = load("droneracing-noisy.json");
+    let gates = Course::lab().gates;
+    let res = simulate(
+        &l.scenario,
+        &SimulateOptions {
+            runs: 100,
+            seed: Some(3),
+        },
+    );
+    let mut switches = 0;
+    for run in &res.runs {
+        let tr = &run.traces[0];
+        for w in 0..tr.points.len() - 1 {
+            if tr.modes[w] != tr.modes[w + 1] && tr.points[w][0] == tr.points[w + 1][0] {
+                let k: usize = tr.modes[w].trim_start_matches("gate").parse().unwrap();
+                let (g, p) = (&gates[k - 1], &tr.points[w + 1]);
+                let past = (p[1] - g.centre[0]) * g.normal[0]
+                    + (p[5] - g.centre[1]) * g.normal[1]
+                    + (p[9] - g.centre[2]) * g.normal[2];
+                assert!((0.0..=0.05).contains(&past), "{past} m past gate {k}");
+                switches += 1;
+            }
+        }
+    }
+    assert_eq!(switches, 400, "four gates in each of 100 runs");
+}

@@ -125,6 +125,16 @@ pub trait Agent: Send + Sync {
     fn transitions(&self) -> &[Transition] {
         &[]
     }
+
+    /// True when, in every mode, the plant and the controller do not depend
+    /// on the time `t` (only on the state and the control clock, which
+    /// restarts at each switch). Then a mode entered at different times
+    /// evolves the same way from the same state, which lets the reach tree
+    /// start a child from the set of entry states without smearing it over
+    /// the entry window (see `docs/reach.md`). Default: false.
+    fn time_invariant(&self) -> bool {
+        false
+    }
 }
 
 /// Errors from defining an agent.

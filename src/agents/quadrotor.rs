@@ -24,6 +24,10 @@ const D0: f64 = 10.0;
 const D1: f64 = 8.0;
 const N0: f64 = 10.0;
 const KT: f64 = 0.91;
+/// How far past a gate's plane the drone can be at the step it switches:
+/// one analysis step of flight, bounded by 5 cm (5 m/s at dt = 0.01 s, ten
+/// times the course speed; a test checks it along noisy simulations).
+const ENTRY_M: f64 = 0.05;
 
 /// A gate: its centre and the direction the drone passes it in.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -201,10 +205,17 @@ impl Quadrotor {
             .map(|(k, g)| {
                 let [cx, cy, cz] = g.centre;
                 let [nx, ny, nz] = g.normal;
-                let guard =
-                    format!("(x - {cx}) * {nx} + (y - {cy}) * {ny} + (z - {cz}) * {nz} >= 0");
-                Transition::parse(&modes, &names, &modes[k], &modes[k + 1], &guard, &[])
-                    .expect("a well-formed gate guard")
+                let past = format!("(x - {cx}) * {nx} + (y - {cy}) * {ny} + (z - {cz}) * {nz}");
+                Transition::parse(
+                    &modes,
+                    &names,
+                    &modes[k],
+                    &modes[k + 1],
+                    &format!("{past} >= 0"),
+                    &[],
+                )
+                .and_then(|t| t.with_entry(&format!("{past} <= {ENTRY_M}")))
+                .expect("a well-formed gate guard")
             })
             .collect();
         Quadrotor {
@@ -316,6 +327,11 @@ impl Agent for Quadrotor {
 
     fn transitions(&self) -> &[Transition] {
         &self.transitions
+    }
+
+    /// The reference is the projection on the segment, not a function of time.
+    fn time_invariant(&self) -> bool {
+        true
     }
 }
 

@@ -25,6 +25,11 @@ pub struct Transition {
     /// Named constants the guard and resets may use (bare names; a state of
     /// the same name would be an error at definition).
     pub params: Vec<(String, f64)>,
+    /// What every state satisfies at the step the transition fires, beyond
+    /// the guard (e.g. "at most one step past the gate's plane" for a guard
+    /// "past the plane"): a strengthening under urgent semantics that the
+    /// reach tree uses to narrow the set that jumps. `None`: the guard alone.
+    pub entry: Option<Expr>,
 }
 
 impl Transition {
@@ -76,6 +81,19 @@ impl Transition {
             guard,
             reset: resets,
             params: Vec::new(),
+            entry: None,
         })
+    }
+}
+
+impl Transition {
+    /// The same transition with an entry condition (see [`Transition::entry`]).
+    pub fn with_entry(mut self, entry: &str) -> Result<Transition, AgentError> {
+        let e = Expr::parse(entry).map_err(|source| AgentError::Expr {
+            context: "transition entry".into(),
+            source,
+        })?;
+        self.entry = Some(e);
+        Ok(self)
     }
 }

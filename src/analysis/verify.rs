@@ -360,7 +360,10 @@ pub fn points_in_tubes(partitions: &[Partition], runs: &[Run], dt: f64) -> (usiz
                 let hit = partitions.iter().filter_map(|q| q.tree.as_ref()).any(|t| {
                     t.nodes.iter().any(|n| {
                         let na = &n.agents[a];
-                        na.mode == *mode && na.boxes.contains_at(k, x, tol)
+                        // A time-abstract node's trajectories may lag its time stamps.
+                        let lag = (n.lag / dt).round() as usize;
+                        na.mode == *mode
+                            && (k.saturating_sub(lag)..=k).any(|j| na.boxes.contains_at(j, x, tol))
                     })
                 });
                 total += 1;

@@ -68,6 +68,13 @@ pub use bind::{Binding, Bound, ExprType};
 pub use eval::Truth;
 pub use scalar::Scalar;
 
+/// Whether an expression reads the time `t` (a bare `t`; `agent.t` is a state).
+pub fn mentions_time(e: &Expr) -> bool {
+    e.variables()
+        .iter()
+        .any(|v| v.scope.is_none() && v.name == "t")
+}
+
 /// Errors from parsing, binding or type-checking an expression.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 #[non_exhaustive]

@@ -84,6 +84,8 @@ pub struct BoundTransition {
     pub guard: Bound,
     /// `(state index within the agent, value)`.
     pub reset: Vec<(usize, Bound)>,
+    /// The entry condition over the joint slots, if any.
+    pub entry: Option<Bound>,
 }
 
 /// A validated scenario, ready for analysis.
@@ -153,6 +155,24 @@ impl Scenario {
     /// The bound requirement.
     pub fn bound_requirement(&self) -> &BoundRequirement {
         &self.bound_req
+    }
+
+    /// True when the reach tree may start a child from its set of entry
+    /// states without smearing it over the entry window: one agent, whose
+    /// dynamics and controller are time-invariant, and neither its guards,
+    /// its resets nor the requirement read the time.
+    pub fn time_abstract(&self) -> bool {
+        use crate::expr::mentions_time;
+        let [a] = self.agents.as_slice() else {
+            return false;
+        };
+        a.agent.time_invariant()
+            && self.requirement.is_time_invariant()
+            && a.agent.transitions().iter().all(|tr| {
+                !mentions_time(&tr.guard)
+                    && tr.entry.as_ref().is_none_or(|e| !mentions_time(e))
+                    && tr.reset.iter().all(|(_, e)| !mentions_time(e))
+            })
     }
 
     /// Agent `a`'s transitions, bound to the joint layout.
@@ -349,11 +369,21 @@ impl ScenarioBuilder {
                         .map_err(|e| bind_err(format!("transitions[{j}].reset"), e))?;
                     reset.push((*s, b));
                 }
+                let entry = tr
+                    .entry
+                    .as_ref()
+                    .map(|e| {
+                        e.bind(&res)
+                            .and_then(Bound::expect_bool)
+                            .map_err(|e| bind_err(format!("transitions[{j}].entry"), e))
+                    })
+                    .transpose()?;
                 bound.push(BoundTransition {
                     from: tr.from,
                     to: tr.to,
                     guard,
                     reset,
+                    entry,
                 });
             }
             transitions.push(bound);

@@ -11,6 +11,18 @@
 //! and since its members enter at different times across the run, the
 //! child's tubes are smeared over the run's length (exact for time-invariant
 //! dynamics). The parent's tubes end at the first box entirely inside a guard.
+//!
+//! **Time-abstract trees** ([`Scenario::time_abstract`]: one agent whose
+//! dynamics and controller do not read the time, and a requirement, guards
+//! and resets that do not either): a child is reached from its entry set as
+//! if every member entered at the window's start, without the smear. A
+//! member entering d steps later follows the same path d steps later, so
+//! every state it visits before the horizon is in the child's tube (whose
+//! time stamps are then those of the earliest entrant); the tube runs to the
+//! horizon, d steps longer than that member needs, so a box entirely
+//! outside the requirement within the summed entry windows of the horizon
+//! counts as `unknown`, not `false`. This keeps entry-time uncertainty from
+//! turning into width at every switch (DroneRace's gates).
 //! Depth and node bounds keep the tree finite; hitting one makes the result
 //! `unknown`, never `safe`.
 
@@ -80,6 +92,10 @@ pub struct ReachNode {
     pub depth: usize,
     /// Entry-time window `[t0, t1]`.
     pub start: [f64; 2],
+    /// Time-abstract trees: how far (s) a trajectory may run behind the
+    /// tubes' time stamps (the entry windows summed from the root); 0 otherwise.
+    #[serde(default)]
+    pub lag: f64,
     /// Per-agent modes, initial boxes and tubes.
     pub agents: Vec<NodeAgent>,
     /// Child node indices.
@@ -143,7 +159,14 @@ struct Pending {
     depth: usize,
     modes: Vec<usize>,
     k0: usize,
+    /// Steps the node's tubes are smeared over (its entry window; 0 when time-abstract).
     window: usize,
+    /// Length of the entry window in steps, as reported.
+    entry: usize,
+    /// Time-abstract trees: the entry windows summed along the path from
+    /// the root; a trajectory entering late reaches the horizon this many
+    /// steps before the node's tube ends.
+    slack: usize,
     init: Vec<BoxN>,
     transition: Option<TransitionInfo>,
     /// Tubes carried over from the parent for agents that did not switch
@@ -181,12 +204,15 @@ pub fn reach_tree(
         modes: scn.init_modes().to_vec(),
         k0: 0,
         window: 0,
+        entry: 0,
+        slack: 0,
         init: init.to_vec(),
         transition: None,
         inherited: vec![None; n_agents],
     }]);
     let steps = scn.steps();
     let lay = scn.layout();
+    let time_abstract = scn.time_abstract();
     while let Some(p) = queue.pop_front() {
         if tree.nodes.len() >= scn.limits.max_nodes {
             tree.incomplete = Some(format!(
@@ -280,8 +306,12 @@ pub fn reach_tree(
         let req = scn.bound_requirement();
         let mut check = Truth::True;
         let mut violation_time = None;
-        for s in joints.iter().take(keep) {
-            let v = req.check_box(s);
+        for (k, s) in joints.iter().take(keep).enumerate() {
+            let mut v = req.check_box(s);
+            // Past a late entrant's horizon a box may hold no real state yet.
+            if v == Truth::False && p.k0 + k + p.slack >= steps {
+                v = Truth::Unknown;
+            }
             if v == Truth::False && violation_time.is_none() {
                 violation_time = Some(s[0].lo);
             }
@@ -339,6 +369,11 @@ pub fn reach_tree(
                     if !tr.guard.contract(&mut s) {
                         continue;
                     }
+                    if let Some(e) = &tr.entry {
+                        if !e.contract(&mut s) {
+                            continue;
+                        }
+                    }
                     let s = &s;
                     let mut x: Vec<Interval> = s[off..off + dim].to_vec();
                     for (i, e) in &tr.reset {
@@ -394,7 +429,9 @@ pub fn reach_tree(
                     depth: p.depth + 1,
                     modes,
                     k0: p.k0 + ks,
-                    window: ke - ks + 1,
+                    window: if time_abstract { 0 } else { ke - ks + 1 },
+                    entry: ke - ks + 1,
+                    slack: if time_abstract { p.slack + ke - ks } else { 0 },
                     init: child_init,
                     transition: Some(TransitionInfo {
                         agent: scn.agents[a].id.clone(),
@@ -417,7 +454,8 @@ pub fn reach_tree(
             id,
             parent: p.parent,
             depth: p.depth,
-            start: [start_t, start_t + p.window as f64 * scn.dt],
+            start: [start_t, start_t + p.entry as f64 * scn.dt],
+            lag: p.slack as f64 * scn.dt,
             agents: tubes
                 .into_iter()
                 .zip(samples)

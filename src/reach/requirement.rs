@@ -84,6 +84,17 @@ impl Requirement {
         self.items.is_empty()
     }
 
+    /// True when no item depends on the time: no timed boxes, no `t` in an expression.
+    pub fn is_time_invariant(&self) -> bool {
+        self.items.iter().all(|i| match i {
+            RequirementItem::Always(e) | RequirementItem::Unsafe(e) => {
+                !crate::expr::mentions_time(e)
+            }
+            RequirementItem::Boxes(_) => false,
+            RequirementItem::Pipe(_) => true,
+        })
+    }
+
     /// Bind every item with `resolve` (which maps `t` to slot 0).
     pub fn bind(
         &self,

@@ -34,7 +34,7 @@ const DARK: f64 = 0.15;
 const NEAR: f64 = 0.05;
 
 impl LabLighting {
-    /// The overall light level: 1 when bright, [`DARK`] when dark, linear between.
+    /// The overall light level: 1 when bright, 0.15 when dark, linear between.
     pub fn level(&self) -> f64 {
         1.0 + (1.0 - DARK) * self.ambient
     }
