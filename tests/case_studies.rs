@@ -116,16 +116,22 @@ fn droneracing_is_safe_through_its_gates() {
         .find(|n| n.agents[0].mode == "gate2")
         .unwrap();
     assert_eq!(first.transition.as_ref().unwrap().from, "gate1");
+    // The quadrotor's tree is time-abstract: children carry their lag, and
+    // verify_and_contain found every simulation in the tubes within it.
+    assert!(load("droneracing.json").scenario.time_abstract());
+    assert!(!load("autoland-noisy.json").scenario.time_abstract());
+    let lags: Vec<f64> = tree.nodes.iter().map(|n| n.lag).collect();
+    assert_eq!(lags[0], 0.0);
+    assert!(lags.iter().any(|&l| l > 0.0), "{lags:?}");
 }
 
 #[test]
 fn noisy_droneracing_states_its_verdict() {
     let res = verify_and_contain("droneracing-noisy.json", None);
-    // The tree is complete (every gate passed, no bound hit); the noise widens
-    // the tubes until some boxes straddle the pipe's wall.
-    assert_eq!(res.verdict, Verdict::Unknown);
-    let reason = &res.partitions[0].reason;
-    assert!(reason.contains("partly outside"), "{reason}");
+    // With time-abstract children and the gates' entry condition the noisy
+    // tubes stay in the pipe through every gate (before, they outgrew it
+    // after the third: docs/case-studies.md).
+    assert_eq!(res.verdict, Verdict::Safe, "{}", res.partitions[0].reason);
     let tree = res.partitions[0].tree.as_ref().unwrap();
     assert!(tree.incomplete.is_none(), "{:?}", tree.incomplete);
     assert!(tree.nodes.iter().any(|n| n.agents[0].mode == "exit"));

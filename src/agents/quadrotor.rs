@@ -24,10 +24,15 @@ const D0: f64 = 10.0;
 const D1: f64 = 8.0;
 const N0: f64 = 10.0;
 const KT: f64 = 0.91;
+/// Length of the exit segment after the last gate (m): longer than the
+/// drone flies in the horizon, so the pipe does not end where the nominal
+/// flight does.
+const EXIT_M: f64 = 2.0;
 /// How far past a gate's plane the drone can be at the step it switches:
-/// one analysis step of flight, bounded by 5 cm (5 m/s at dt = 0.01 s, ten
-/// times the course speed; a test checks it along noisy simulations).
-const ENTRY_M: f64 = 0.05;
+/// one analysis step (`dt`, which the scenario binds) of flight at its speed,
+/// which |vx| + |vy| + |vz| bounds (the body-frame velocities rotate into the
+/// world without changing the speed), plus a millimetre for rounding.
+const ENTRY: &str = "dt * (abs(vx) + abs(vy) + abs(vz)) + 0.001";
 
 /// A gate: its centre and the direction the drone passes it in.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,8 +91,8 @@ impl Course {
         }
         let last_heading = heading - 0.6;
         let exit = [
-            p[0] + 1.0 * last_heading.cos(),
-            p[1] + 1.0 * last_heading.sin(),
+            p[0] + EXIT_M * last_heading.cos(),
+            p[1] + EXIT_M * last_heading.sin(),
             p[2],
         ];
         Course::through(start, &points, exit, 0.5)
@@ -214,7 +219,7 @@ impl Quadrotor {
                     &format!("{past} >= 0"),
                     &[],
                 )
-                .and_then(|t| t.with_entry(&format!("{past} <= {ENTRY_M}")))
+                .and_then(|t| t.with_entry(&format!("{past} <= {ENTRY}")))
                 .expect("a well-formed gate guard")
             })
             .collect();

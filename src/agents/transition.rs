@@ -26,9 +26,12 @@ pub struct Transition {
     /// the same name would be an error at definition).
     pub params: Vec<(String, f64)>,
     /// What every state satisfies at the step the transition fires, beyond
-    /// the guard (e.g. "at most one step past the gate's plane" for a guard
-    /// "past the plane"): a strengthening under urgent semantics that the
-    /// reach tree uses to narrow the set that jumps. `None`: the guard alone.
+    /// the guard, provided the guard was false one step before (e.g. "at
+    /// most one step of flight past the gate's plane" for a guard "past the
+    /// plane"): a strengthening under urgent semantics that the reach tree
+    /// uses to narrow the set that jumps, on nodes whose first box is
+    /// entirely outside the guard. It may read `dt`, the analysis step.
+    /// `None`: the guard alone.
     pub entry: Option<Expr>,
 }
 

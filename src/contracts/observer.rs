@@ -3,9 +3,10 @@
 use crate::sensors::SensorError;
 
 /// A perception observer: estimates some of an agent's state variables from
-/// the true state `x` under the environment `e`. It must be a deterministic
-/// function of `(x, e)` (camera noise, if any, is seeded from them), as the
-/// paper's ĥ is.
+/// the true state `x` under the environment `e`. [`Observer::estimate`] must
+/// be a deterministic function of `(x, e)` (camera noise, if any, is seeded
+/// from them), as the paper's ĥ is; a stateful observer (a filter) also
+/// gives runs that carry history ([`Observer::start`]).
 ///
 /// # Example
 ///
@@ -47,6 +48,13 @@ pub trait Observer: Send + Sync {
     fn start(&self, x0: &[f64], e: &[f64], seed: u64) -> Option<Box<dyn ObserverRun>> {
         let _ = (x0, e, seed);
         None
+    }
+
+    /// True for a stateful observer (one whose [`Observer::start`] gives a
+    /// run): its contract data must come from closed-loop runs, since its
+    /// estimate of a state depends on the path that led there.
+    fn is_stateful(&self) -> bool {
+        false
     }
 }
 

@@ -159,14 +159,15 @@ impl Scenario {
 
     /// True when the reach tree may start a child from its set of entry
     /// states without smearing it over the entry window: one agent, whose
-    /// dynamics and controller are time-invariant, and neither its guards,
-    /// its resets nor the requirement read the time.
+    /// dynamics, controller and sensor are time-invariant, and neither its
+    /// guards, entries, resets nor the requirement read the time.
     pub fn time_abstract(&self) -> bool {
         use crate::expr::mentions_time;
         let [a] = self.agents.as_slice() else {
             return false;
         };
         a.agent.time_invariant()
+            && a.sensor.time_invariant()
             && self.requirement.is_time_invariant()
             && a.agent.transitions().iter().all(|tr| {
                 !mentions_time(&tr.guard)
@@ -369,11 +370,18 @@ impl ScenarioBuilder {
                         .map_err(|e| bind_err(format!("transitions[{j}].reset"), e))?;
                     reset.push((*s, b));
                 }
+                let dt = self.dt;
+                let res_entry = |v: &crate::expr::VarRef| {
+                    if v.scope.is_none() && v.name == "dt" {
+                        return Some(crate::expr::Binding::Const(dt));
+                    }
+                    res(v)
+                };
                 let entry = tr
                     .entry
                     .as_ref()
                     .map(|e| {
-                        e.bind(&res)
+                        e.bind(&res_entry)
                             .and_then(Bound::expect_bool)
                             .map_err(|e| bind_err(format!("transitions[{j}].entry"), e))
                     })

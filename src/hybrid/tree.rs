@@ -361,6 +361,9 @@ pub fn reach_tree(
                 }
                 let off = lay.offset(a);
                 let dim = p.init[a].dim();
+                // The entry condition holds for switches whose previous step
+                // was outside the guard: so on nodes whose first box is.
+                let starts_outside = hit.first() == Some(&Truth::False);
                 let mut ivs: Option<Vec<Interval>> = None;
                 for s in &joints[ks..=ke] {
                     // A trajectory switching at this step satisfies the guard
@@ -369,7 +372,7 @@ pub fn reach_tree(
                     if !tr.guard.contract(&mut s) {
                         continue;
                     }
-                    if let Some(e) = &tr.entry {
+                    if let (Some(e), true) = (&tr.entry, starts_outside) {
                         if !e.contract(&mut s) {
                             continue;
                         }

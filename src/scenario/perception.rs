@@ -190,20 +190,25 @@ impl Perception {
                 })
                 .collect();
             next += batch as u64;
-            if runs.iter().all(|(_, log)| log.is_empty()) {
-                return Err(ContractError::invalid(
-                    "contract.distribution",
-                    "the closed-loop runs made no observations (does the agent have a controller?)",
-                ));
-            }
+            let before = d.len();
             for (e, log) in runs {
                 for (_, x, y) in log {
                     if d.len() == n {
                         break;
                     }
+                    // With a region, it is the contract's domain: keep what lies in it.
+                    if setup.region.as_ref().is_some_and(|r| !r.contains_point(&x)) {
+                        continue;
+                    }
                     let est: Vec<f64> = idx.iter().map(|&i| y[i]).collect();
                     d.push(&x, &e, &est);
                 }
+            }
+            if d.len() == before {
+                return Err(ContractError::invalid(
+                    "contract.distribution",
+                    "a batch of closed-loop runs gave no observation (in contract.region, if given): does the agent have a controller, and do its runs enter the region?",
+                ));
             }
         }
         Ok(d)
@@ -539,6 +544,17 @@ pub(crate) fn perception(
         .as_ref()
         .map(|c| setup(c, names, file.seed))
         .transpose()?;
+    if let Some(s) = &setup {
+        if observer.is_stateful() && s.distribution != Distribution::ClosedLoop {
+            return Err(bad(
+                "contract.distribution",
+                format!(
+                    "the '{}' observer is stateful (a filter): its data must come from closed-loop runs with it in the loop, \"distribution\": \"closed-loop\"",
+                    o.kind
+                ),
+            ));
+        }
+    }
     Ok(Some(Perception {
         agent: i,
         agent_id: a.id.clone(),

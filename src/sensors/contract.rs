@@ -59,6 +59,10 @@ impl ContractSensor {
 }
 
 impl Sensor for ContractSensor {
+    fn time_invariant(&self) -> bool {
+        true
+    }
+
     fn kind(&self) -> &str {
         "contract"
     }

@@ -8,6 +8,10 @@ use crate::geom::{Interval, Rng};
 pub struct Ideal;
 
 impl Sensor for Ideal {
+    fn time_invariant(&self) -> bool {
+        true
+    }
+
     fn kind(&self) -> &str {
         "ideal"
     }

@@ -117,6 +117,13 @@ pub trait Sensor: Send + Sync {
         false
     }
 
+    /// True when neither point nor set semantics read the time `t`, so a
+    /// mode entered at different times is observed the same way (needed for
+    /// time-abstract reach trees). Default: false.
+    fn time_invariant(&self) -> bool {
+        false
+    }
+
     /// The per-run memory of a stateful sensor (a filter that carries history
     /// from one observation to the next), started at the initial state `x0`;
     /// its seed comes from `rng`, the run's stream for this agent. `None`

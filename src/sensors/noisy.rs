@@ -42,6 +42,10 @@ impl NoisyBox {
 }
 
 impl Sensor for NoisyBox {
+    fn time_invariant(&self) -> bool {
+        true
+    }
+
     fn kind(&self) -> &str {
         "noisy"
     }

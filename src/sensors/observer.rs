@@ -27,6 +27,10 @@ impl ObserverSensor {
 }
 
 impl Sensor for ObserverSensor {
+    fn time_invariant(&self) -> bool {
+        true
+    }
+
     fn kind(&self) -> &str {
         self.observer.kind()
     }

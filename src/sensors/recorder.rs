@@ -52,6 +52,26 @@ impl Sensor for Recorder {
         self.inner.observe_set(t, x)
     }
 
+    fn nominal(&self, t: f64, x: &[f64], y: &mut [f64]) {
+        self.inner.nominal(t, x, y)
+    }
+
+    fn error_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        self.inner.error_set(t, x)
+    }
+
+    fn assumption(&self) -> Option<String> {
+        self.inner.assumption()
+    }
+
+    fn is_exact(&self) -> bool {
+        self.inner.is_exact()
+    }
+
+    fn time_invariant(&self) -> bool {
+        self.inner.time_invariant()
+    }
+
     fn start_run(&self, x0: &[f64], rng: &mut Rng) -> Option<Box<dyn SensorRun>> {
         let inner = self.inner.start_run(x0, rng)?;
         Some(Box::new(RecordedRun {

@@ -125,6 +125,10 @@ impl Observer for LabCamera {
         Ok(())
     }
 
+    fn is_stateful(&self) -> bool {
+        true
+    }
+
     fn start(&self, x0: &[f64], e: &[f64], seed: u64) -> Option<Box<dyn ObserverRun>> {
         Some(Box::new(LabCameraRun {
             camera: LabCamera {
