@@ -206,9 +206,9 @@ fn the_scenario_files_hold_the_documented_requirements() {
 
 #[test]
 fn the_drone_switches_within_its_entry_distance_of_each_gate() {
-    // The quadrotor's transitions carry an entry condition (at most 5 cm
-    // past the gate's plane when it switches) that the reach tree uses to
-    // narrow the jump sets; every simulated switch must satisfy it.
+    // The quadrotor's transitions carry an entry condition (at most one
+    // step of flight past the gate's plane when it switches) that the reach
+    // tree uses to narrow the jump sets; every simulated switch must satisfy it.
     let l = load("droneracing-noisy.json");
     let gates = Course::lab().gates;
     let res = simulate(
@@ -219,6 +219,7 @@ fn the_drone_switches_within_its_entry_distance_of_each_gate() {
         },
     );
     let mut switches = 0;
+    let mut worst: f64 = 0.0;
     for run in &res.runs {
         let tr = &run.traces[0];
         for w in 0..tr.points.len() - 1 {
@@ -228,10 +229,17 @@ fn the_drone_switches_within_its_entry_distance_of_each_gate() {
                 let past = (p[1] - g.centre[0]) * g.normal[0]
                     + (p[5] - g.centre[1]) * g.normal[1]
                     + (p[9] - g.centre[2]) * g.normal[2];
-                assert!((0.0..=0.05).contains(&past), "{past} m past gate {k}");
+                // One step of flight: dt (|vx| + |vy| + |vz|) + 1 mm.
+                let bound = l.scenario.dt * (p[2].abs() + p[6].abs() + p[10].abs()) + 0.001;
+                assert!(
+                    (0.0..=bound).contains(&past),
+                    "{past} m past gate {k}, bound {bound}"
+                );
+                worst = worst.max(past / bound);
                 switches += 1;
             }
         }
     }
     assert_eq!(switches, 400, "four gates in each of 100 runs");
+    eprintln!("largest distance past a gate: {worst:.3} of the entry bound");
 }
