@@ -2,12 +2,10 @@
 //! environment, and its estimation error along the simulations.
 
 use std::path::Path;
-use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
 
 use versa::analysis::{simulate, SimulateOptions};
-use versa::sensors::{ObserverSensor, Recorder};
 
 use super::load;
 use super::render::numbers;
@@ -46,12 +44,7 @@ pub fn run(scenario: &Path, env: Option<&str>, runs: usize, seed: u64) -> Result
             v
         }
     };
-    let rec = Arc::new(Recorder::new(Arc::new(ObserverSensor::new(
-        p.observer.clone(),
-        e.clone(),
-    ))));
-    let mut s = loaded.scenario.clone();
-    s.agents[p.agent].sensor = rec.clone();
+    let (s, rec) = p.in_the_loop(&loaded.scenario, &e);
     let t0 = std::time::Instant::now();
     let res = simulate(
         &s,

@@ -134,6 +134,21 @@ impl Perception {
         )
     }
 
+    /// `scenario` with this agent observing through the observer at `e`,
+    /// and the recorder of what it observes.
+    pub fn in_the_loop(
+        &self,
+        scenario: &Scenario,
+        e: &[f64],
+    ) -> (Scenario, Arc<crate::sensors::Recorder>) {
+        let rec = Arc::new(crate::sensors::Recorder::new(Arc::new(
+            ObserverSensor::new(self.observer.clone(), e.to_vec()),
+        )));
+        let mut s = scenario.clone();
+        s.agents[self.agent].sensor = rec.clone();
+        (s, rec)
+    }
+
     /// `n` observations from closed-loop runs with the observer in the loop:
     /// run i starts from a state uniform over the initial set and runs under
     /// one environment, both drawn from `rng_for(seed, i)`; its observations
@@ -167,11 +182,7 @@ impl Perception {
                     let x0: Vec<Vec<f64>> =
                         boxes.iter().map(|b| b.sample_uniform(&mut rng)).collect();
                     let e = draw_env(&mut rng);
-                    let rec = Arc::new(crate::sensors::Recorder::new(Arc::new(
-                        ObserverSensor::new(self.observer.clone(), e.clone()),
-                    )));
-                    let mut s = scenario.clone();
-                    s.agents[self.agent].sensor = rec.clone();
+                    let (s, rec) = self.in_the_loop(scenario, &e);
                     crate::hybrid::simulate_run(&s, &x0, crate::geom::mix(seed, i));
                     let mut log = rec.take();
                     if let Some(k) = setup.per_run.filter(|&k| k < log.len()) {

@@ -4,8 +4,6 @@
 //! E0 \ Ẽ (how many violate R); for a counterexample, simulations from X_c
 //! under its Ẽ.
 
-use std::sync::Arc;
-
 use rand::Rng as _;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -16,7 +14,6 @@ use crate::contracts::Contract;
 use crate::geom::{mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, Run, Scenario};
 use crate::scenario::Perception;
-use crate::sensors::{ObserverSensor, Recorder};
 
 /// How many validation runs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -166,12 +163,7 @@ fn checked_run(
     x0: &[Vec<f64>],
     seed: u64,
 ) -> CheckedRun {
-    let rec = Arc::new(Recorder::new(Arc::new(ObserverSensor::new(
-        perception.observer.clone(),
-        env.clone(),
-    ))));
-    let mut s = scn.clone();
-    s.agents[perception.agent].sensor = rec.clone();
+    let (s, rec) = perception.in_the_loop(scn, &env);
     let run = simulate_run(&s, x0, seed);
     let log = rec.take();
     let idx = perception.observer.observed();

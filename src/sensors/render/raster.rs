@@ -130,7 +130,10 @@ pub fn draw<'a>(
     near: f64,
 ) {
     for p in polygons {
-        if p.normal().dot(&(pose.centre - p.vertices[0])) < 0.0 {
+        let Some(v0) = p.vertices.first() else {
+            continue;
+        };
+        if p.normal().dot(&(pose.centre - v0)) < 0.0 {
             continue;
         }
         if let Some(path) = project_polygon(camera, pose, &p.vertices, near) {
