@@ -8,7 +8,9 @@ use rayon::prelude::*;
 use versa::contracts::Observer;
 use versa::sensors::camera::keypoint::{crop, crop_origin, locator_input};
 use versa::sensors::camera::network::{Engine, KeypointNets};
-use versa::sensors::camera::RunwayCamera;
+use versa::sensors::camera::{
+    camera_pose, noise_seed, Lighting, PinholeCamera, Renderer, RunwayCamera, Scene,
+};
 
 /// A state on the reference approach, 1.8 km before the touchdown point.
 const STATE: [f64; 6] = [-2500.0, 2.0, 94.0, 0.01, -0.05, 10.0];
@@ -27,6 +29,23 @@ fn bench(c: &mut Criterion) {
     let loc = locator_input(&pix).to_f32();
     let crp = crop(&pix, crop_origin(det.centre.0)).to_f32();
     c.bench_function("render 640x480", |b| b.iter(|| cam.view(&STATE, &NOMINAL)));
+    let scene = Scene::default();
+    let r = Renderer {
+        scene: &scene,
+        camera: PinholeCamera::default(),
+    };
+    let (pose, light, seed) = (
+        camera_pose(&STATE),
+        Lighting::default(),
+        noise_seed(&STATE, &NOMINAL),
+    );
+    c.bench_function("render 160x120 (the locator's view)", |b| {
+        b.iter(|| r.render_scaled(&pose, &light, seed, 4))
+    });
+    let origin = crop_origin(det.centre.0);
+    c.bench_function("render 96x96 (the detector's window)", |b| {
+        b.iter(|| r.render_window(&pose, &light, seed, origin, (96, 96)))
+    });
     c.bench_function("locator network (tract)", |b| {
         b.iter(|| nets.locator.run(&loc).unwrap())
     });

@@ -1,18 +1,7 @@
-//! The `versa` command line: a thin layer over the library.
-
-mod cli;
+//! The `versa` command line: a thin layer over the library ([`versa::cli`]).
 
 use std::process::ExitCode;
 
-use clap::Parser;
-
 fn main() -> ExitCode {
-    let args = cli::Cli::parse();
-    match cli::run(args) {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(2)
-        }
-    }
+    versa::cli::main_with(versa::scenario::Registry::with_builtins())
 }

@@ -28,7 +28,7 @@ fn reference(x: f64) -> [f64; 6] {
 /// Errors |x̂ − x|/range, |ŷ − y|, |ẑ − z| (m), |ψ̂ − ψ|, |θ̂ − θ| (rad) of one observation, and
 /// whether the fallback was returned.
 fn errors(cam: &RunwayCamera, x: &[f64; 6], e: &[f64; 2]) -> ([f64; 5], bool) {
-    let det = cam.detect(&cam.view(x, e)).expect("the pipeline runs");
+    let det = cam.observe(x, e).expect("the pipeline runs");
     let range = -710.2 - x[0];
     let s = det.estimate;
     (

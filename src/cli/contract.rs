@@ -6,8 +6,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Subcommand;
 
-use versa::contracts::{Conformance, Contract, Dataset};
-use versa::plot::contract_band_svg;
+use crate::contracts::{Conformance, Contract, Dataset};
+use crate::plot::contract_band_svg;
+use crate::scenario::Registry;
 
 use super::{load, progress, sanitize};
 
@@ -39,14 +40,14 @@ pub enum ContractCommand {
 }
 
 /// Run a `contract` sub-command.
-pub fn run(cmd: ContractCommand) -> Result<()> {
+pub fn run(cmd: ContractCommand, registry: &Registry) -> Result<()> {
     match cmd {
         ContractCommand::Learn {
             scenario,
             out,
             samples,
             seed,
-        } => learn(&scenario, out, samples, seed),
+        } => learn(registry, &scenario, out, samples, seed),
         ContractCommand::Check { contract, data } => {
             let c = Contract::load(&contract)?;
             let d = Dataset::read_csv(&data)?;
@@ -63,12 +64,13 @@ pub fn run(cmd: ContractCommand) -> Result<()> {
 }
 
 fn learn(
+    registry: &Registry,
     scenario: &Path,
     out: Option<PathBuf>,
     samples: Option<usize>,
     seed: Option<u64>,
 ) -> Result<()> {
-    let loaded = load(scenario)?;
+    let loaded = load(scenario, registry)?;
     let mut p = loaded.perception.clone().with_context(|| {
         format!(
             "{}: no agent has an 'observer' to learn a contract for",
@@ -87,10 +89,10 @@ fn learn(
                 anyhow::bail!("--samples {n} < {need}, the samples Proposition 2 needs at epsilon = {:?}, delta = {}", setup.learn.epsilon, setup.learn.delta);
             }
         }
-        if n > versa::contracts::MAX_SAMPLES {
+        if n > crate::contracts::MAX_SAMPLES {
             anyhow::bail!(
                 "--samples {n}: at most {} samples",
-                versa::contracts::MAX_SAMPLES
+                crate::contracts::MAX_SAMPLES
             );
         }
         setup.samples = n;
@@ -188,7 +190,7 @@ fn print_conformance(what: &str, c: &Contract, k: &Conformance) {
         100.0 * k.joint,
         k.samples,
         100.0 * k.lower_bound,
-        versa::contracts::confidence_percent(k.delta),
+        crate::contracts::confidence_percent(k.delta),
         per.join(", ")
     );
 }

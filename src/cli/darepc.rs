@@ -7,14 +7,15 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 
-use versa::analysis::darepc::{
+use crate::analysis::darepc::{
     convergence, darepc, validate_runs, DarepcResult, Hooks, Validation,
 };
-use versa::analysis::{Verdict, VerifyResult, VerifyStats};
-use versa::contracts::Dataset;
-use versa::plot::{self, PlotOptions};
-use versa::reach::RequirementItem;
-use versa::report::{fnv1a_hex, Report};
+use crate::analysis::{Verdict, VerifyResult, VerifyStats};
+use crate::contracts::Dataset;
+use crate::plot::{self, PlotOptions};
+use crate::reach::RequirementItem;
+use crate::report::{fnv1a_hex, Report};
+use crate::scenario::Registry;
 
 use super::{load, progress, sanitize};
 
@@ -72,9 +73,9 @@ pub struct Flags {
 }
 
 /// Run `versa darepc`; returns the verdict (`None` for the convergence study).
-pub fn run(f: Flags) -> Result<Option<Verdict>> {
+pub fn run(f: Flags, registry: &Registry) -> Result<Option<Verdict>> {
     let t0 = Instant::now();
-    let loaded = load(&f.scenario)?;
+    let loaded = load(&f.scenario, registry)?;
     let p = loaded.perception.clone().with_context(|| {
         format!(
             "{}: DaRePC needs an agent with an 'observer' and an 'environment'",
@@ -208,11 +209,11 @@ pub fn run(f: Flags) -> Result<Option<Verdict>> {
 
 /// The convergence study: contracts after the given ShrinkEnv counts, their band plots.
 fn study(
-    p: &versa::scenario::Perception,
+    p: &crate::scenario::Perception,
     data: &Dataset,
-    opts: &versa::analysis::DarepcOptions,
+    opts: &crate::analysis::DarepcOptions,
     rounds: &[usize],
-    learn: &versa::contracts::LearnOptions,
+    learn: &crate::contracts::LearnOptions,
     dir: &Path,
 ) -> Result<()> {
     let t = Instant::now();
@@ -222,7 +223,7 @@ fn study(
     let mut written = vec![dir.join("convergence.json")];
     std::fs::write(&written[0], serde_json::to_string_pretty(&c)? + "\n")
         .with_context(|| format!("cannot write {}", written[0].display()))?;
-    let mut grid = versa::analysis::darepc::EnvGrid::new(&p.environment, &opts.cell)?;
+    let mut grid = crate::analysis::darepc::EnvGrid::new(&p.environment, &opts.cell)?;
     println!(
         "versa darepc --convergence — {} samples, pr = {}, cells of {:?}, {:.1} s",
         data.len(),
@@ -325,7 +326,7 @@ fn sampling_hash(text: &[u8]) -> String {
 fn write(
     scenario: &Path,
     dir: &Path,
-    loaded: &versa::scenario::Loaded,
+    loaded: &crate::scenario::Loaded,
     res: &DarepcResult,
     validation: Option<&Validation>,
     timing: Timing,
@@ -363,7 +364,7 @@ fn write(
         );
     }
     // Tubes with the validation runs, through the verify report and its plots.
-    let mut runs: Vec<versa::hybrid::Run> = Vec::new();
+    let mut runs: Vec<crate::hybrid::Run> = Vec::new();
     if let Some(v) = validation {
         runs.extend(v.inside.iter().map(|r| r.run.clone()));
         runs.extend(v.outside.iter().map(|r| r.run.clone()));
@@ -431,7 +432,7 @@ fn summary(res: &DarepcResult, v: Option<&Validation>, t: Timing, written: &[Pat
         100.0 * res.validation.joint,
         res.validation.samples,
         100.0 * res.validation.lower_bound,
-        versa::contracts::confidence_percent(res.contract.delta),
+        crate::contracts::confidence_percent(res.contract.delta),
         100.0 * res.training.joint,
         res.training.samples,
         100.0 * (res.contract.pr + res.contract.epsilon),

@@ -1,5 +1,20 @@
-//! Flags, and the glue from a command to an analysis, its result file, its
-//! plots and its summary.
+//! The `versa` command line as a library: its flags, and the glue from a
+//! command to an analysis, its result file, its plots and its summary.
+//!
+//! The `versa` binary is [`main_with`] over [`Registry::with_builtins`]. A
+//! program that registers its own agent kinds gets the same command line,
+//! with its kinds usable from JSON scenarios:
+//!
+//! ```no_run
+//! use std::process::ExitCode;
+//! use versa::scenario::Registry;
+//!
+//! fn main() -> ExitCode {
+//!     let registry = Registry::with_builtins();
+//!     // registry.register("my-agent", |params| { … });
+//!     versa::cli::main_with(registry)
+//! }
+//! ```
 
 mod contract;
 mod darepc;
@@ -18,10 +33,10 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
-use versa::analysis::{falsify, simulate, verify, SimulateOptions, Verdict};
-use versa::plot::{self, PlotOptions};
-use versa::report::{fnv1a_hex, Report};
-use versa::scenario::{self, Loaded, Registry};
+use crate::analysis::{falsify, simulate, verify, SimulateOptions, Verdict};
+use crate::plot::{self, PlotOptions};
+use crate::report::{fnv1a_hex, Report};
+use crate::scenario::{self, Loaded, Registry};
 
 /// Simulation-based reachability for hybrid, vision-in-the-loop control systems.
 #[derive(Parser)]
@@ -176,11 +191,38 @@ struct Common {
     out: Option<PathBuf>,
 }
 
-/// Run a command; `Err` is bad input or an I/O failure (exit status 2).
-pub fn run(cli: Cli) -> Result<ExitCode> {
+/// `versa`'s `main` with the agent and observer kinds of `registry`: parse
+/// the process's arguments (printing help or a usage error as clap does),
+/// run the command, and print an error and exit with status 2 on bad input.
+pub fn main_with(registry: Registry) -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli, &registry) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Parse `args` (the program's name first, as from `std::env::args_os`) and
+/// run the command with the kinds of `registry`: exactly what the `versa`
+/// binary does. `Err` is a usage error, bad input or an I/O failure.
+pub fn run_with<I, T>(args: I, registry: &Registry) -> Result<ExitCode>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = Cli::try_parse_from(args)?;
+    run(cli, registry)
+}
+
+/// Run a parsed command with the kinds of `registry`; `Err` is bad input or
+/// an I/O failure (exit status 2).
+pub fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
     let verdict = match cli.command {
         Command::Check { scenario } => {
-            let loaded = load(&scenario)?;
+            let loaded = load(&scenario, registry)?;
             summary::check(&scenario, &loaded);
             return Ok(ExitCode::SUCCESS);
         }
@@ -193,27 +235,30 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             resample,
             convergence,
             pr,
-        } => match darepc::run(darepc::Flags {
-            convergence,
-            pr,
-            scenario: common.scenario,
-            out: common.out,
-            data,
-            samples,
-            inside: runs_inside,
-            outside: runs_outside,
-            resample,
-        })? {
+        } => match darepc::run(
+            darepc::Flags {
+                convergence,
+                pr,
+                scenario: common.scenario,
+                out: common.out,
+                data,
+                samples,
+                inside: runs_inside,
+                outside: runs_outside,
+                resample,
+            },
+            registry,
+        )? {
             Some(v) => v,
             // The convergence study has no verdict.
             None => return Ok(ExitCode::SUCCESS),
         },
         Command::Contract(cmd) => {
-            contract::run(cmd)?;
+            contract::run(cmd, registry)?;
             return Ok(ExitCode::SUCCESS);
         }
         Command::Observer(cmd) => {
-            observer::run(cmd)?;
+            observer::run(cmd, registry)?;
             return Ok(ExitCode::SUCCESS);
         }
         Command::Render {
@@ -225,7 +270,9 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             detect,
             grid,
         } => {
-            render::run(&scenario, state, env, out, keypoints, detect, grid)?;
+            render::run(
+                registry, &scenario, state, env, out, keypoints, detect, grid,
+            )?;
             return Ok(ExitCode::SUCCESS);
         }
         Command::KeypointData { out, n, seed } => {
@@ -248,7 +295,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             return Ok(ExitCode::SUCCESS);
         }
         Command::Simulate { common, runs, seed } => {
-            let loaded = load(&common.scenario)?;
+            let loaded = load(&common.scenario, registry)?;
             let opts = SimulateOptions {
                 runs: runs.unwrap_or(loaded.simulate.runs),
                 seed: seed.or(loaded.simulate.seed),
@@ -268,7 +315,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             samples,
             max_refinements,
         } => {
-            let loaded = load(&common.scenario)?;
+            let loaded = load(&common.scenario, registry)?;
             let mut opts = loaded.verify.clone();
             if let Some(m) = method {
                 opts.dryvr.bloat = scenario::method(&m).expect("clap checked the method");
@@ -295,7 +342,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             budget,
             seed,
         } => {
-            let loaded = load(&common.scenario)?;
+            let loaded = load(&common.scenario, registry)?;
             let mut opts = loaded.falsify.clone();
             if let Some(b) = budget {
                 opts.budget = b;
@@ -322,9 +369,8 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
     })
 }
 
-fn load(path: &Path) -> Result<Loaded> {
-    scenario::load(path, &Registry::with_builtins())
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+fn load(path: &Path, registry: &Registry) -> Result<Loaded> {
+    scenario::load(path, registry).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
 /// Write the result file and plots, print the summary; returns the verdict.

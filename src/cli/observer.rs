@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use clap::Subcommand;
 
-use versa::contracts::ErrorMap;
-use versa::plot::{error_map_svg, MapValue};
+use crate::contracts::ErrorMap;
+use crate::plot::{error_map_svg, MapValue};
+use crate::scenario::Registry;
 
 use super::{load, progress, sanitize};
 
@@ -48,7 +49,7 @@ pub enum ObserverCommand {
 }
 
 /// Run an `observer` sub-command.
-pub fn run(cmd: ObserverCommand) -> Result<()> {
+pub fn run(cmd: ObserverCommand, registry: &Registry) -> Result<()> {
     match cmd {
         ObserverCommand::Map {
             scenario,
@@ -56,24 +57,31 @@ pub fn run(cmd: ObserverCommand) -> Result<()> {
             cell,
             samples,
             seed,
-        } => map(&scenario, out, cell, samples, seed),
+        } => map(registry, &scenario, out, cell, samples, seed),
         ObserverCommand::Track {
             scenario,
             env,
             runs,
             seed,
-        } => super::track::run(&scenario, env.as_deref(), runs, seed),
+        } => super::track::run(registry, &scenario, env.as_deref(), runs, seed),
     }
 }
 
-fn map(scenario: &Path, out: Option<PathBuf>, cell: f64, n: usize, seed: u64) -> Result<()> {
+fn map(
+    registry: &Registry,
+    scenario: &Path,
+    out: Option<PathBuf>,
+    cell: f64,
+    n: usize,
+    seed: u64,
+) -> Result<()> {
     if n == 0 {
         bail!("--samples must be at least 1");
     }
     if !(cell.is_finite() && cell > 0.0) {
         bail!("--cell must be positive, got {cell}");
     }
-    let loaded = load(scenario)?;
+    let loaded = load(scenario, registry)?;
     let p = loaded
         .perception
         .clone()

@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use tiny_skia::{Color, Paint, PathBuilder, Stroke, Transform};
 
-use versa::sensors::camera::keypoint::CROP;
-use versa::sensors::camera::network::{Engine, KeypointNets};
-use versa::sensors::camera::{
+use crate::scenario::Registry;
+use crate::sensors::camera::keypoint::CROP;
+use crate::sensors::camera::network::{Engine, KeypointNets};
+use crate::sensors::camera::{
     camera_pose, keypoints, montage, noise_seed, Detection, Lighting, PinholeCamera, Renderer,
     RunwayCamera, Scene,
 };
@@ -33,7 +34,9 @@ pub(super) fn numbers(s: &str, what: &str) -> Result<Vec<f64>> {
 
 /// Render the view from `state` (default: the centre of the first agent's
 /// initial box) under `env` (default: nominal) to a PNG.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
+    registry: &Registry,
     scenario: &Path,
     state: Option<String>,
     env: Option<String>,
@@ -45,7 +48,7 @@ pub fn run(
     if grid && (env.is_some() || draw_keypoints || detect) {
         bail!("--grid renders its own environments, without keypoints: drop --env, --keypoints and --detect");
     }
-    let loaded = load(scenario)?;
+    let loaded = load(scenario, registry)?;
     if loaded
         .perception
         .as_ref()
@@ -122,9 +125,9 @@ pub fn run(
         camera,
     }
     .render(&pose, &light, noise_seed(&x, &e));
-    // The pipeline sees the clean view, before anything is drawn on it.
+    // What ĥ itself sees and finds at (x, e), drawn on the whole view.
     let detection = if detect {
-        Some(detect_view(&pix)?)
+        Some(detect_view(&x, &e)?)
     } else {
         None
     };
@@ -174,12 +177,13 @@ pub fn run(
     Ok(())
 }
 
-/// Run the runway camera on `pix`: the committed networks on tract with the
-/// default settings (not the scenario's observer parameters).
-fn detect_view(pix: &tiny_skia::Pixmap) -> Result<Detection> {
+/// Run the runway camera at state `x` under `e` (it renders the views its
+/// networks see): the committed networks on tract with the default settings
+/// (not the scenario's observer parameters).
+fn detect_view(x: &[f64], e: &[f64]) -> Result<Detection> {
     let nets = KeypointNets::load(Engine::Tract, None).map_err(|e| anyhow::anyhow!(e.0))?;
     let cam = RunwayCamera::with_defaults(nets);
-    cam.detect(pix).map_err(|e| anyhow::anyhow!(e.0))
+    cam.observe(x, e).map_err(|e| anyhow::anyhow!(e.0))
 }
 
 /// Draw what the pipeline found (crop: yellow; RANSAC inliers: green; other

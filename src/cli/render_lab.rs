@@ -4,11 +4,11 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 
-use versa::scenario::Loaded;
-use versa::sensors::lab::{
+use crate::scenario::Loaded;
+use crate::sensors::lab::{
     drone_camera, drone_pose, image_seed, LabLighting, LabRenderer, LabScene,
 };
-use versa::sensors::render::montage;
+use crate::sensors::render::montage;
 
 use super::render::numbers;
 
@@ -64,7 +64,7 @@ pub fn run(
     if pose.iter().chain(&e).any(|v| !v.is_finite()) {
         bail!("--state and --env must be finite");
     }
-    let scene = LabScene::new(&versa::agents::Course::lab());
+    let scene = LabScene::new(&crate::agents::Course::lab());
     let r = LabRenderer {
         scene: &scene,
         camera: drone_camera(),

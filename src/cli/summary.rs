@@ -2,9 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use versa::reach::Guarantee;
-use versa::report::Report;
-use versa::scenario::Loaded;
+use crate::reach::Guarantee;
+use crate::report::Report;
+use crate::scenario::Loaded;
 
 /// What `check` prints.
 pub fn check(path: &Path, l: &Loaded) {
@@ -79,7 +79,7 @@ pub fn print(r: &Report, written: &[PathBuf]) {
         for p in r
             .partitions
             .iter()
-            .filter(|p| p.verdict != versa::analysis::Verdict::Safe)
+            .filter(|p| p.verdict != crate::analysis::Verdict::Safe)
             .take(3)
         {
             let path = if p.path.is_empty() {

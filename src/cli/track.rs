@@ -5,7 +5,8 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 
-use versa::analysis::{simulate, SimulateOptions};
+use crate::analysis::{simulate, SimulateOptions};
+use crate::scenario::Registry;
 
 use super::load;
 use super::render::numbers;
@@ -16,11 +17,17 @@ fn quantile(v: &[f64], q: f64) -> f64 {
 }
 
 /// Simulate from X0 with the observer at `env` and print its errors.
-pub fn run(scenario: &Path, env: Option<&str>, runs: usize, seed: u64) -> Result<()> {
+pub fn run(
+    registry: &Registry,
+    scenario: &Path,
+    env: Option<&str>,
+    runs: usize,
+    seed: u64,
+) -> Result<()> {
     if runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let loaded = load(scenario)?;
+    let loaded = load(scenario, registry)?;
     let p = loaded.perception.clone().with_context(|| {
         format!(
             "{}: no agent has an 'observer' to track with",

@@ -6,7 +6,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use super::keypoint::{crop, crop_origin, locator_input, runway_centre, Planar, KEYPOINTS};
+use super::keypoint::{crop_origin, planar, runway_centre, Planar, CROP, KEYPOINTS, LOCATOR_SCALE};
 use super::{camera_pose, keypoints, noise_seed, Lighting, PinholeCamera, Renderer, Scene};
 
 /// Where training views are taken: a box of aircraft states ⟨x, y, z, ψ, θ⟩
@@ -60,7 +60,10 @@ pub struct Sample {
     pub keypoints: [(Point2<f64>, bool); KEYPOINTS],
 }
 
-/// Render and label the view from `state` under `env`, with the crop shifted by `shift` px.
+/// Render and label the view from `state` under `env`, with the crop shifted
+/// by `shift` px: the two images the observer renders
+/// ([`super::RunwayCamera::observe`]), the locator's view and the detector's
+/// window.
 pub fn sample_at(state: [f64; 5], env: [f64; 2], shift: (f64, f64)) -> Option<Sample> {
     let camera = PinholeCamera::default();
     let scene = Scene::default();
@@ -69,11 +72,6 @@ pub fn sample_at(state: [f64; 5], env: [f64; 2], shift: (f64, f64)) -> Option<Sa
         ambient: env[0],
         sun: env[1],
     };
-    let pix = Renderer {
-        scene: &scene,
-        camera,
-    }
-    .render(&pose, &light, noise_seed(&state, &env));
     let projected: Vec<Option<Point2<f64>>> = keypoints()
         .iter()
         .map(|k| camera.project(&pose, &k.position))
@@ -81,22 +79,29 @@ pub fn sample_at(state: [f64; 5], env: [f64; 2], shift: (f64, f64)) -> Option<Sa
     let front: Vec<Point2<f64>> = projected.iter().flatten().copied().collect();
     let centre = runway_centre(&front, camera.width as f64, camera.height as f64)?;
     let origin = crop_origin(Point2::new(centre.x + shift.0, centre.y + shift.1));
-    let size = super::keypoint::CROP as f64;
     let mut labels = [(Point2::origin(), false); KEYPOINTS];
     for (label, p) in labels.iter_mut().zip(&projected) {
         if let Some(p) = p {
             let q = Point2::new(p.x - origin.0 as f64, p.y - origin.1 as f64);
+            let size = CROP as f64;
             let inside =
                 camera.in_image(p) && (0.0..size).contains(&q.x) && (0.0..size).contains(&q.y);
             *label = (q, inside);
         }
     }
+    let r = Renderer {
+        scene: &scene,
+        camera,
+    };
+    let seed = noise_seed(&state, &env);
+    let small = r.render_scaled(&pose, &light, seed, LOCATOR_SCALE as u32);
+    let window = r.render_window(&pose, &light, seed, origin, (CROP as u32, CROP as u32));
     Some(Sample {
         state,
         env,
-        locator: locator_input(&pix),
+        locator: planar(&small),
         centre,
-        crop: crop(&pix, origin),
+        crop: planar(&window),
         origin,
         keypoints: labels,
     })

@@ -43,6 +43,23 @@ impl Planar {
     }
 }
 
+/// A whole image as planar RGB (alpha dropped).
+pub fn planar(pix: &Pixmap) -> Planar {
+    let (w, h) = (pix.width() as usize, pix.height() as usize);
+    let plane = w * h;
+    let mut data = vec![0u8; 3 * plane];
+    for (i, px) in pix.data().chunks_exact(4).enumerate() {
+        data[i] = px[0];
+        data[plane + i] = px[1];
+        data[2 * plane + i] = px[2];
+    }
+    Planar {
+        width: w,
+        height: h,
+        data,
+    }
+}
+
 /// The locator's input: the image shrunk by [`LOCATOR_SCALE`], averaging blocks.
 pub fn locator_input(pix: &Pixmap) -> Planar {
     let (w, h) = (

@@ -105,7 +105,32 @@ impl Net for TractNet {
         let t = Tensor::from_shape(&self.shape, input).map_err(err)?;
         let out = self.plan.run(tvec!(t.into())).map_err(err)?;
         let view = out[0].to_plain_array_view::<f32>().map_err(err)?;
-        Ok(view.iter().copied().collect())
+        let values = view.iter().copied().collect();
+        clear_upper_vector_state();
+        Ok(values)
+    }
+}
+
+/// tract's AVX-512 kernels can return with the upper halves of the vector
+/// registers dirty; until a `vzeroupper`, every SSE instruction after them
+/// pays a transition penalty (measured: the renderer ran 1.8× slower after one
+/// network pass). Clear them, as compiled AVX code does on return.
+pub(crate) fn clear_upper_vector_state() {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: `vzeroupper` only zeroes bits 128 and up of the vector
+        // registers, which no live Rust value holds across this call; it
+        // exists wherever AVX does, checked above.
+        unsafe {
+            std::arch::asm!(
+                "vzeroupper",
+                out("xmm0") _, out("xmm1") _, out("xmm2") _, out("xmm3") _,
+                out("xmm4") _, out("xmm5") _, out("xmm6") _, out("xmm7") _,
+                out("xmm8") _, out("xmm9") _, out("xmm10") _, out("xmm11") _,
+                out("xmm12") _, out("xmm13") _, out("xmm14") _, out("xmm15") _,
+                options(nomem, nostack, preserves_flags)
+            )
+        };
     }
 }
 

@@ -7,7 +7,8 @@ use nalgebra::{Point2, Point3};
 use tiny_skia::Pixmap;
 
 use super::keypoint::{
-    crop, crop_origin, detector_to_image, locator_input, locator_to_image, peak, Peak, KEYPOINTS,
+    crop, crop_origin, detector_to_image, locator_input, locator_to_image, peak, planar, Peak,
+    Planar, CROP, KEYPOINTS, LOCATOR_SCALE,
 };
 use super::network::{KeypointNets, NetError, DETECTOR_MAP, LOCATOR_MAP};
 use super::pnp::{solve_pnp_ransac, PnpOptions};
@@ -115,18 +116,38 @@ impl RunwayCamera {
 
     /// The rendered view of state `x` under environment ⟨ambient, sun⟩ `e`.
     pub fn view(&self, x: &[f64], e: &[f64]) -> Pixmap {
-        let light = Lighting {
-            ambient: e[0],
-            sun: e[1],
-        };
+        self.renderer()
+            .render(&camera_pose(x), &lighting(e), noise_seed(x, e))
+    }
+
+    fn renderer(&self) -> Renderer<'_> {
         Renderer {
             scene: &self.scene,
             camera: self.camera,
         }
-        .render(&camera_pose(x), &light, noise_seed(x, e))
     }
 
-    /// Run the networks and PnP on an image.
+    /// What ĥ sees and finds at state `x` under environment `e`. Only what
+    /// the networks look at is rendered: the view at the locator's
+    /// resolution, then the detector's full-resolution window where the
+    /// locator puts the runway ([`Renderer::render_scaled`],
+    /// [`Renderer::render_window`]); [`RunwayCamera::detect`] on the whole
+    /// [`RunwayCamera::view`] finds nearly the same (the images differ by
+    /// the rasteriser's rounding and the small view's own noise).
+    pub fn observe(&self, x: &[f64], e: &[f64]) -> Result<Detection, NetError> {
+        let (r, pose, light, seed) = (
+            self.renderer(),
+            camera_pose(x),
+            lighting(e),
+            noise_seed(x, e),
+        );
+        let small = r.render_scaled(&pose, &light, seed, LOCATOR_SCALE as u32);
+        self.find(&planar(&small), |origin| {
+            planar(&r.render_window(&pose, &light, seed, origin, (CROP as u32, CROP as u32)))
+        })
+    }
+
+    /// Run the networks and PnP on a whole image.
     pub fn detect(&self, pix: &Pixmap) -> Result<Detection, NetError> {
         if (pix.width(), pix.height()) != (self.camera.width, self.camera.height) {
             return Err(NetError(format!(
@@ -137,6 +158,15 @@ impl RunwayCamera {
                 pix.height()
             )));
         }
+        self.find(&locator_input(pix), |origin| crop(pix, origin))
+    }
+
+    /// The locator on `small`, the detector on `window(crop origin)`, then PnP.
+    fn find(
+        &self,
+        small: &Planar,
+        window: impl FnOnce((i64, i64)) -> Planar,
+    ) -> Result<Detection, NetError> {
         let size = |what: &str, got: usize, want: usize| {
             if got == want {
                 Ok(())
@@ -146,7 +176,7 @@ impl RunwayCamera {
                 )))
             }
         };
-        let loc = self.nets.locator.run(&locator_input(pix).to_f32())?;
+        let loc = self.nets.locator.run(&small.to_f32())?;
         size("locator", loc.len(), LOCATOR_MAP.0 * LOCATOR_MAP.1)?;
         let lp = peak(&loc, LOCATOR_MAP.1, LOCATOR_MAP.0);
         let finite = lp.x.is_finite() && lp.y.is_finite();
@@ -159,7 +189,7 @@ impl RunwayCamera {
             )
         };
         let origin = crop_origin(centre);
-        let maps = self.nets.detector.run(&crop(pix, origin).to_f32())?;
+        let maps = self.nets.detector.run(&window(origin).to_f32())?;
         let cells = DETECTOR_MAP * DETECTOR_MAP;
         size("keypoint", maps.len(), KEYPOINTS * cells)?;
         let mut found = [(Point2::origin(), 0.0); KEYPOINTS];
@@ -223,6 +253,14 @@ impl RunwayCamera {
     }
 }
 
+/// The lighting of environment ⟨ambient, sun⟩.
+fn lighting(e: &[f64]) -> Lighting {
+    Lighting {
+        ambient: e[0],
+        sun: e[1],
+    }
+}
+
 impl std::fmt::Debug for RunwayCamera {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("RunwayCamera")
@@ -254,7 +292,7 @@ impl Observer for RunwayCamera {
                 e.len()
             )));
         }
-        let det = self.detect(&self.view(x, e)).map_err(|e| fail(e.0))?;
+        let det = self.observe(x, e).map_err(|e| fail(e.0))?;
         for (o, &p) in out.iter_mut().zip(&self.picks) {
             *o = det.estimate[p];
         }

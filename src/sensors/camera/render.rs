@@ -28,8 +28,9 @@ use tiny_skia::{
 };
 
 use super::scene::Scene;
+use crate::geom::mix;
 use crate::sensors::render::{
-    self, add_noise, colour, CameraPose, Fog, Lights, Material, PinholeCamera, Polygon,
+    self, add_noise_at, colour, CameraPose, Fog, Lights, Material, PinholeCamera, Polygon,
 };
 
 /// The AutoLand environment: ambient light and the sun's elevation.
@@ -121,11 +122,84 @@ pub struct Renderer<'a> {
     pub camera: PinholeCamera,
 }
 
+/// Sensor noise of a whole image: ±4/255 per channel.
+pub const NOISE: u8 = 4;
+
 impl Renderer<'_> {
     /// Render the view from `pose` under `light`; `noise_seed` seeds the sensor noise.
     pub fn render(&self, pose: &CameraPose, light: &Lighting, noise_seed: u64) -> Pixmap {
-        let (w, h) = (self.camera.width, self.camera.height);
-        let mut pix = Pixmap::new(w, h).expect("a non-empty image");
+        let mut pix = self.paint(&self.camera, (0, 0), pose, light);
+        add_noise_at(&mut pix, noise_seed, NOISE, (0, 0), self.camera.width);
+        pix
+    }
+
+    /// The window `width` × `height` of [`Renderer::render`]'s image whose
+    /// top-left pixel is `origin`, rendered on its own: the same scene, light
+    /// and noise (up to the rasteriser's rounding), black outside the image.
+    pub fn render_window(
+        &self,
+        pose: &CameraPose,
+        light: &Lighting,
+        noise_seed: u64,
+        origin: (i64, i64),
+        (width, height): (u32, u32),
+    ) -> Pixmap {
+        let view = self.camera.window(origin, width, height);
+        let mut pix = self.paint(&view, origin, pose, light);
+        add_noise_at(&mut pix, noise_seed, NOISE, origin, self.camera.width);
+        let (w, h) = (self.camera.width as i64, self.camera.height as i64);
+        for (v, row) in pix
+            .data_mut()
+            .chunks_exact_mut(4 * width as usize)
+            .enumerate()
+        {
+            let y = origin.1 + v as i64;
+            for (u, px) in row.chunks_exact_mut(4).enumerate() {
+                let x = origin.0 + u as i64;
+                if !(0..w).contains(&x) || !(0..h).contains(&y) {
+                    px.copy_from_slice(&[0, 0, 0, 255]);
+                }
+            }
+        }
+        pix
+    }
+
+    /// The view at 1/`k` of the resolution, rendered on its own (close to
+    /// averaging k × k blocks of [`Renderer::render`]'s image): noise of
+    /// ±(4/k)/255, at least ±1/255, as the average of k² pixels has.
+    pub fn render_scaled(
+        &self,
+        pose: &CameraPose,
+        light: &Lighting,
+        noise_seed: u64,
+        k: u32,
+    ) -> Pixmap {
+        let view = self.camera.scaled(k);
+        let mut pix = self.paint(&view, (0, 0), pose, light);
+        let amplitude = (NOISE as u32 / k.max(1)).max(1) as u8;
+        add_noise_at(
+            &mut pix,
+            mix(noise_seed, k as u64),
+            amplitude,
+            (0, 0),
+            view.width,
+        );
+        pix
+    }
+
+    /// The noise-free image of `view`, a window at `origin` of an image
+    /// through a camera like [`Renderer::camera`] at `view`'s resolution.
+    fn paint(
+        &self,
+        view: &PinholeCamera,
+        origin: (i64, i64),
+        pose: &CameraPose,
+        light: &Lighting,
+    ) -> Pixmap {
+        let mut pix = Pixmap::new(view.width, view.height).expect("a non-empty image");
+        // The whole image this view is a window of.
+        let scale = view.focal / self.camera.focal;
+        let full_h = self.camera.height as f64 * scale;
         // Sky: zenith to horizon colour, top to bottom. Only the rows above
         // the horizon (y = c_y + f tan θ with no roll), down to past the far
         // ground's edge (at most z / 60 km below the horizon): the ground
@@ -134,16 +208,16 @@ impl Renderer<'_> {
         let f = pose.forward();
         let theta = f.z.clamp(-1.0, 1.0).asin();
         let edge = pose.centre.z.abs() / FAR_GROUND_M / theta.cos().powi(2);
-        let horizon_row =
-            self.camera.principal().1 + self.camera.focal * (theta.tan() + edge) + 8.0;
-        let rows = horizon_row.clamp(0.0, h as f64).ceil() as f32;
-        render::fill_rows(&mut pix, rows, zenith, horizon);
+        let horizon_row = view.principal().1 + view.focal * (theta.tan() + edge) + 8.0 * scale;
+        let rows = horizon_row.clamp(0.0, view.height as f64).ceil() as f32;
+        let top = -origin.1 as f32;
+        render::fill_rows(&mut pix, rows, zenith, horizon, (top, top + full_h as f32));
         // Far ground to 60 km around the camera, then fields, runway, markings.
-        self.fill_far(&mut pix, pose, light);
+        self.fill_far(&mut pix, view, pose, light);
         let fog = light.haze();
         render::draw(
             &mut pix,
-            &self.camera,
+            view,
             pose,
             self.scene
                 .ground
@@ -152,15 +226,23 @@ impl Renderer<'_> {
                 .chain(&self.scene.runway.markings),
             light,
             &fog,
-            NEAR,
+            render::Raster {
+                near: NEAR,
+                splat_below: 1.0,
+            },
         );
-        self.bloom(&mut pix, pose, light);
-        add_noise(&mut pix, noise_seed);
+        bloom(&mut pix, view, view.focal * GLOW, pose, light);
         pix
     }
 
     /// The far ground, shaded as seen 6 km ahead (the fields cover the near ground).
-    fn fill_far(&self, pix: &mut Pixmap, pose: &CameraPose, light: &Lighting) {
+    fn fill_far(
+        &self,
+        pix: &mut Pixmap,
+        view: &PinholeCamera,
+        pose: &CameraPose,
+        light: &Lighting,
+    ) {
         let (cx, cy) = (pose.centre.x, pose.centre.y);
         let r = FAR_GROUND_M;
         let far = Polygon::ground_rect(cx - r, cx + r, cy - r, cy + r, self.scene.far_ground);
@@ -169,56 +251,62 @@ impl Renderer<'_> {
         p.x += 6000.0;
         let lit = light.shade(&far.material, &p, &Vector3::z(), &pose.centre);
         let c = light.haze().apply(lit, (pose.centre - p).norm());
-        render::fill_polygon(pix, &self.camera, pose, &far.vertices, c, false, NEAR);
-    }
-
-    /// Glow around the sun's image position and a veil, when the sun is near the view.
-    fn bloom(&self, pix: &mut Pixmap, pose: &CameraPose, light: &Lighting) {
-        let l = light.sun_direction();
-        let off_axis = l.dot(&pose.forward()).clamp(-1.0, 1.0).acos();
-        let strength = light.sun_intensity()
-            * (-(off_axis / 0.3).powi(2)).exp()
-            * ((light.sun_elevation() + 0.05) / 0.05).clamp(0.0, 1.0);
-        if strength < 1e-3 {
-            return;
-        }
-        let d = pose.rotation * l;
-        let (cx, cy) = self.camera.principal();
-        let (w, h) = (self.camera.width as f32, self.camera.height as f32);
-        let full = Rect::from_xywh(0.0, 0.0, w, h).expect("a valid rectangle");
-        let mut paint = Paint::default();
-        if d.z > 0.05 {
-            let (sx, sy) = (
-                cx + self.camera.focal * d.x / d.z,
-                cy + self.camera.focal * d.y / d.z,
-            );
-            let white = [1.0, 0.97, 0.9];
-            if let Some(shader) = RadialGradient::new(
-                Point::from_xy(sx as f32, sy as f32),
-                Point::from_xy(sx as f32, sy as f32),
-                0.45 * w,
-                vec![
-                    GradientStop::new(0.0, colour(white, strength)),
-                    GradientStop::new(0.25, colour(white, 0.5 * strength)),
-                    GradientStop::new(1.0, colour(white, 0.0)),
-                ],
-                SpreadMode::Pad,
-                Transform::identity(),
-            ) {
-                paint.shader = shader;
-                // The glow is transparent beyond its radius: fill only its square.
-                let r = 0.45 * w;
-                let (x0, y0) = ((sx as f32 - r).max(0.0), (sy as f32 - r).max(0.0));
-                let (x1, y1) = ((sx as f32 + r).min(w), (sy as f32 + r).min(h));
-                if let Some(glow) = Rect::from_ltrb(x0, y0, x1, y1) {
-                    pix.fill_rect(glow, &paint, Transform::identity(), None);
-                }
-            }
-        }
-        paint.shader = Shader::SolidColor(colour([1.0, 0.97, 0.9], 0.3 * strength));
-        pix.fill_rect(full, &paint, Transform::identity(), None);
+        render::fill_polygon(pix, view, pose, &far.vertices, c, false, NEAR);
     }
 }
+
+/// Glow around the sun's image position and a veil, when the sun is near the view.
+fn bloom(
+    pix: &mut Pixmap,
+    camera: &PinholeCamera,
+    radius: f64,
+    pose: &CameraPose,
+    light: &Lighting,
+) {
+    let l = light.sun_direction();
+    let off_axis = l.dot(&pose.forward()).clamp(-1.0, 1.0).acos();
+    let strength = light.sun_intensity()
+        * (-(off_axis / 0.3).powi(2)).exp()
+        * ((light.sun_elevation() + 0.05) / 0.05).clamp(0.0, 1.0);
+    if strength < 1e-3 {
+        return;
+    }
+    let d = pose.rotation * l;
+    let (cx, cy) = camera.principal();
+    let (w, h) = (camera.width as f32, camera.height as f32);
+    let full = Rect::from_xywh(0.0, 0.0, w, h).expect("a valid rectangle");
+    let mut paint = Paint::default();
+    if d.z > 0.05 {
+        let (sx, sy) = (cx + camera.focal * d.x / d.z, cy + camera.focal * d.y / d.z);
+        let white = [1.0, 0.97, 0.9];
+        if let Some(shader) = RadialGradient::new(
+            Point::from_xy(sx as f32, sy as f32),
+            Point::from_xy(sx as f32, sy as f32),
+            radius as f32,
+            vec![
+                GradientStop::new(0.0, colour(white, strength)),
+                GradientStop::new(0.25, colour(white, 0.5 * strength)),
+                GradientStop::new(1.0, colour(white, 0.0)),
+            ],
+            SpreadMode::Pad,
+            Transform::identity(),
+        ) {
+            paint.shader = shader;
+            // The glow is transparent beyond its radius: fill only its square.
+            let r = radius as f32;
+            let (x0, y0) = ((sx as f32 - r).max(0.0), (sy as f32 - r).max(0.0));
+            let (x1, y1) = ((sx as f32 + r).min(w), (sy as f32 + r).min(h));
+            if let Some(glow) = Rect::from_ltrb(x0, y0, x1, y1) {
+                pix.fill_rect(glow, &paint, Transform::identity(), None);
+            }
+        }
+    }
+    paint.shader = Shader::SolidColor(colour([1.0, 0.97, 0.9], 0.3 * strength));
+    pix.fill_rect(full, &paint, Transform::identity(), None);
+}
+
+/// The glow's radius as a multiple of the focal length (0.45 of the image's width).
+const GLOW: f64 = 0.23;
 
 /// Half-side of the far-ground square around the camera (m).
 const FAR_GROUND_M: f64 = 60_000.0;

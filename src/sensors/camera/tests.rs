@@ -146,3 +146,86 @@ fn a_montage_averages_blocks_and_lays_out_rows() {
     // Different sizes are refused.
     assert!(montage(&[a, tiny_skia::Pixmap::new(4, 4).unwrap()], 2, 2).is_none());
 }
+
+/// Absolute differences of two planar images, channel by channel.
+fn differences(a: &keypoint::Planar, b: &keypoint::Planar) -> Vec<u8> {
+    assert_eq!((a.width, a.height), (b.width, b.height));
+    a.data
+        .iter()
+        .zip(&b.data)
+        .map(|(p, q)| p.abs_diff(*q))
+        .collect()
+}
+
+/// Views off the reference, in four environments (nominal, dusk, glare, between).
+fn views() -> Vec<(CameraPose, Lighting, u64)> {
+    [
+        (-2800.0, [1.0, 0.0]),
+        (-2000.0, [0.3, 0.5]),
+        (-1500.0, [1.1, 0.6]),
+        (-2400.0, [0.7, 0.3]),
+    ]
+    .into_iter()
+    .map(|(x, env)| {
+        let mut s = approach_state(x);
+        s[1] = 3.0;
+        s[3] = 0.02;
+        let light = Lighting {
+            ambient: env[0],
+            sun: env[1],
+        };
+        (camera_pose(&s), light, noise_seed(&s, &env))
+    })
+    .collect()
+}
+
+#[test]
+fn a_window_rendered_alone_is_the_whole_images_crop() {
+    use keypoint::{crop, planar, CROP};
+    let scene = Scene::default();
+    let r = Renderer {
+        scene: &scene,
+        camera: PinholeCamera::default(),
+    };
+    let size = (CROP as u32, CROP as u32);
+    for (pose, light, seed) in views() {
+        let whole = r.render(&pose, &light, seed);
+        // Inside, straddling the bottom-left corner, and past the right edge.
+        for origin in [(272, 192), (-20, 400), (600, 10)] {
+            let a = crop(&whole, origin);
+            let b = planar(&r.render_window(&pose, &light, seed, origin, size));
+            let d = differences(&a, &b);
+            let off = d.iter().filter(|&&v| v > 1).count();
+            // The same scene, light and noise: only the rasteriser's rounding differs.
+            assert!(
+                *d.iter().max().unwrap() <= 10 && off * 200 < d.len(),
+                "window at {origin:?}: max difference {}, {off} of {} channels off by more than 1",
+                d.iter().max().unwrap(),
+                d.len()
+            );
+        }
+    }
+}
+
+#[test]
+fn the_locators_view_rendered_small_is_close_to_the_shrunk_whole_image() {
+    use keypoint::{locator_input, planar, LOCATOR_SCALE};
+    let scene = Scene::default();
+    let r = Renderer {
+        scene: &scene,
+        camera: PinholeCamera::default(),
+    };
+    for (pose, light, seed) in views() {
+        let a = locator_input(&r.render(&pose, &light, seed));
+        let b = planar(&r.render_scaled(&pose, &light, seed, LOCATOR_SCALE as u32));
+        let d = differences(&a, &b);
+        let mean = d.iter().map(|&v| v as f64).sum::<f64>() / d.len() as f64;
+        let far = d.iter().filter(|&&v| v > 8).count();
+        // Edges differ (anti-aliasing at 1/4 of the resolution, splatted far
+        // fields, the small view's own noise); the picture does not.
+        assert!(
+            mean < 2.0 && far * 50 < d.len(),
+            "mean difference {mean:.2}, {far} channels off by more than 8"
+        );
+    }
+}

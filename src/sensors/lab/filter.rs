@@ -60,12 +60,7 @@ pub struct LabModel {
 impl LabModel {
     /// The camera of the particle views.
     fn small_camera(&self) -> PinholeCamera {
-        let k = self.options.shrink;
-        PinholeCamera {
-            width: self.camera.width / k,
-            height: self.camera.height / k,
-            focal: self.camera.focal / k as f64,
-        }
+        self.camera.scaled(self.options.shrink)
     }
 
     /// What the drone's camera sees at `pose` under `light` (noise seeded by

@@ -95,11 +95,7 @@ pub struct LabRenderer<'a> {
 
 /// The default drone camera: 160 × 120 px, f = 125 px (65° across).
 pub fn drone_camera() -> PinholeCamera {
-    PinholeCamera {
-        width: 160,
-        height: 120,
-        focal: 125.0,
-    }
+    PinholeCamera::new(160, 120, 125.0)
 }
 
 /// The camera pose of a drone at `p` with heading `psi`: level, looking along the heading.
@@ -130,7 +126,7 @@ impl LabRenderer<'_> {
             &self.scene.room,
             &lights,
             &fog,
-            NEAR,
+            render::Raster::clipped(NEAR),
         );
         render::draw_sorted(
             &mut pix,
@@ -139,7 +135,7 @@ impl LabRenderer<'_> {
             &self.scene.objects,
             &lights,
             &fog,
-            NEAR,
+            render::Raster::clipped(NEAR),
         );
         if let Some(seed) = noise_seed {
             add_noise(&mut pix, seed);

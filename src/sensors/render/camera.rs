@@ -12,16 +12,16 @@ pub struct PinholeCamera {
     pub height: u32,
     /// Focal length (px).
     pub focal: f64,
+    /// The principal point's offset from the image centre (px): zero for a
+    /// whole image, the window's place for a window of a bigger one
+    /// ([`PinholeCamera::window`]).
+    pub shift: [f64; 2],
 }
 
 impl Default for PinholeCamera {
     /// The original pipeline's camera: 640 × 480 px, f = 1253 px.
     fn default() -> PinholeCamera {
-        PinholeCamera {
-            width: 640,
-            height: 480,
-            focal: 1253.0,
-        }
+        PinholeCamera::new(640, 480, 1253.0)
     }
 }
 
@@ -65,9 +65,50 @@ impl CameraPose {
 }
 
 impl PinholeCamera {
-    /// Principal point (the image centre).
+    /// A camera of `width` × `height` px and focal length `focal` px, its
+    /// principal point at the image centre.
+    pub const fn new(width: u32, height: u32, focal: f64) -> PinholeCamera {
+        PinholeCamera {
+            width,
+            height,
+            focal,
+            shift: [0.0; 2],
+        }
+    }
+
+    /// The same view at 1/`k` of the resolution (each pixel covers k × k of this one's).
+    pub fn scaled(&self, k: u32) -> PinholeCamera {
+        let k = k.max(1);
+        PinholeCamera {
+            width: self.width / k,
+            height: self.height / k,
+            focal: self.focal / k as f64,
+            shift: self.shift.map(|s| s / k as f64),
+        }
+    }
+
+    /// The `width` × `height` window of this camera's image whose top-left
+    /// pixel is `origin`: a pixel (u, v) of the window is the pixel
+    /// (u + origin.0, v + origin.1) of the whole image.
+    pub fn window(&self, origin: (i64, i64), width: u32, height: u32) -> PinholeCamera {
+        let (cx, cy) = self.principal();
+        PinholeCamera {
+            width,
+            height,
+            focal: self.focal,
+            shift: [
+                cx - origin.0 as f64 - width as f64 / 2.0,
+                cy - origin.1 as f64 - height as f64 / 2.0,
+            ],
+        }
+    }
+
+    /// Principal point (the image centre, moved by `shift`).
     pub fn principal(&self) -> (f64, f64) {
-        (self.width as f64 / 2.0, self.height as f64 / 2.0)
+        (
+            self.width as f64 / 2.0 + self.shift[0],
+            self.height as f64 / 2.0 + self.shift[1],
+        )
     }
 
     /// Pixel of a camera-frame point in front of the camera (`z > 0`).

@@ -16,6 +16,8 @@ mod raster;
 
 pub use camera::{CameraPose, PinholeCamera};
 pub use montage::montage;
-pub use noise::{add_noise, noise_seed};
+pub use noise::{add_noise, add_noise_at, noise_seed};
 pub use polygon::{Fog, Lights, Material, Polygon};
-pub use raster::{colour, draw, draw_sorted, encode, fill_polygon, fill_rows, project_polygon};
+pub use raster::{
+    colour, draw, draw_sorted, encode, fill_polygon, fill_rows, project_polygon, Raster,
+};

@@ -116,6 +116,30 @@ fn shaded(p: &Polygon, pose: &CameraPose, lights: &dyn Lights, fog: &Fog) -> [f6
     fog.apply(lit, (pose.centre - c).norm())
 }
 
+/// How [`draw`] rasterises: the near clipping plane, and below what
+/// projected area a polygon is splatted instead of filled.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Raster {
+    /// The clipping plane (m in front of the camera).
+    pub near: f64,
+    /// A polygon whose projected area (px²) is below this is not filled but
+    /// splatted: its colour is blended, with its area as the opacity, into
+    /// the pixel under its centre — what anti-aliased filling gives a
+    /// sub-pixel polygon, up to where within one or two pixels its coverage
+    /// lands, for a fraction of the cost (far fields near the horizon).
+    pub splat_below: f64,
+}
+
+impl Raster {
+    /// Clip at `near` and fill every polygon.
+    pub const fn clipped(near: f64) -> Raster {
+        Raster {
+            near,
+            splat_below: 0.0,
+        }
+    }
+}
+
 /// Draw polygons in the order given (coplanar layers: fields, runway, paint),
 /// each shaded at its centre and anti-aliased. Polygons facing away from the
 /// camera are skipped.
@@ -127,7 +151,7 @@ pub fn draw<'a>(
     polygons: impl IntoIterator<Item = &'a Polygon>,
     lights: &dyn Lights,
     fog: &Fog,
-    near: f64,
+    raster: Raster,
 ) {
     for p in polygons {
         let Some(v0) = p.vertices.first() else {
@@ -136,9 +160,50 @@ pub fn draw<'a>(
         if p.normal().dot(&(pose.centre - v0)) < 0.0 {
             continue;
         }
-        if let Some(path) = project_polygon(camera, pose, &p.vertices, near) {
-            fill_path(pix, &path, shaded(p, pose, lights, fog), true);
+        if let Some(path) = project_polygon(camera, pose, &p.vertices, raster.near) {
+            let c = shaded(p, pose, lights, fog);
+            let area = path_area(&path);
+            if area < raster.splat_below {
+                splat(pix, &path, c, area);
+            } else {
+                fill_path(pix, &path, c, true);
+            }
         }
+    }
+}
+
+/// The area (px²) of a closed polygonal path (shoelace).
+fn path_area(path: &Path) -> f64 {
+    let pts = path.points();
+    let n = pts.len();
+    let twice: f64 = (0..n)
+        .map(|i| {
+            let (a, b) = (pts[i], pts[(i + 1) % n]);
+            a.x as f64 * b.y as f64 - b.x as f64 * a.y as f64
+        })
+        .sum();
+    twice.abs() / 2.0
+}
+
+/// Blend colour `c` with opacity `area` (≤ 1) into the pixel under the
+/// path's vertex mean (an opaque image).
+fn splat(pix: &mut Pixmap, path: &Path, c: [f64; 3], area: f64) {
+    let pts = path.points();
+    let n = pts.len() as f64;
+    let (sx, sy) = pts
+        .iter()
+        .fold((0.0, 0.0), |(x, y), p| (x + p.x as f64, y + p.y as f64));
+    let (u, v) = ((sx / n).floor(), (sy / n).floor());
+    let (w, h) = (pix.width() as f64, pix.height() as f64);
+    if !(0.0..w).contains(&u) || !(0.0..h).contains(&v) {
+        return;
+    }
+    let a = area.clamp(0.0, 1.0);
+    let i = 4 * (v as usize * pix.width() as usize + u as usize);
+    let px = &mut pix.data_mut()[i..i + 3];
+    for (b, ch) in px.iter_mut().zip(c) {
+        let old = *b as f64;
+        *b = (old + (encode(ch) as f64 - old) * a).round() as u8;
     }
 }
 
@@ -152,7 +217,7 @@ pub fn draw_sorted<'a>(
     polygons: impl IntoIterator<Item = &'a Polygon>,
     lights: &dyn Lights,
     fog: &Fog,
-    near: f64,
+    raster: Raster,
 ) {
     let mut order: Vec<(f64, &Polygon)> = polygons
         .into_iter()
@@ -166,18 +231,19 @@ pub fn draw_sorted<'a>(
         order.into_iter().map(|(_, p)| p),
         lights,
         fog,
-        near,
+        raster,
     );
 }
 
-/// Fill the top `rows` rows with a vertical gradient from `top` to `bottom`
-/// (reached at the image's last row).
-pub fn fill_rows(pix: &mut Pixmap, rows: f32, top: [f64; 3], bottom: [f64; 3]) {
-    let (w, h) = (pix.width() as f32, pix.height() as f32);
+/// Fill the top `rows` rows with a vertical gradient from `top` at row
+/// `span.0` to `bottom` at row `span.1` (a whole image: 0 and its height; a
+/// window: the whole image's rows in the window's coordinates).
+pub fn fill_rows(pix: &mut Pixmap, rows: f32, top: [f64; 3], bottom: [f64; 3], span: (f32, f32)) {
+    let w = pix.width() as f32;
     let paint = Paint {
         shader: LinearGradient::new(
-            Point::from_xy(0.0, 0.0),
-            Point::from_xy(0.0, h),
+            Point::from_xy(0.0, span.0),
+            Point::from_xy(0.0, span.1),
             vec![
                 GradientStop::new(0.0, colour(top, 1.0)),
                 GradientStop::new(1.0, colour(bottom, 1.0)),
@@ -190,5 +256,59 @@ pub fn fill_rows(pix: &mut Pixmap, rows: f32, top: [f64; 3], bottom: [f64; 3]) {
     };
     if let Some(r) = Rect::from_xywh(0.0, 0.0, w, rows) {
         pix.fill_rect(r, &paint, Transform::identity(), None);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rect(x: f32, y: f32, w: f32, h: f32) -> Path {
+        let mut pb = PathBuilder::new();
+        pb.move_to(x, y);
+        pb.line_to(x + w, y);
+        pb.line_to(x + w, y + h);
+        pb.line_to(x, y + h);
+        pb.close();
+        pb.finish().expect("a valid path")
+    }
+
+    fn black() -> Pixmap {
+        let mut p = Pixmap::new(32, 16).expect("an image");
+        p.fill(Color::BLACK);
+        p
+    }
+
+    fn red_sum(p: &Pixmap) -> i64 {
+        p.data().chunks_exact(4).map(|c| c[0] as i64).sum()
+    }
+
+    #[test]
+    fn the_area_of_a_path_is_its_shoelace_area() {
+        assert!((path_area(&rect(1.0, 2.0, 3.0, 2.0)) - 6.0).abs() < 1e-9);
+        assert!((path_area(&rect(5.0, 5.0, 0.6, 0.5)) - 0.3).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_splatted_sub_pixel_polygon_adds_about_what_filling_it_adds() {
+        for (x, y) in [(10.2, 7.3), (3.6, 3.1), (20.0, 5.5)] {
+            let path = rect(x, y, 0.6, 0.5);
+            let (mut filled, mut splatted) = (black(), black());
+            fill_path(&mut filled, &path, [1.0; 3], true);
+            splat(&mut splatted, &path, [1.0; 3], path_area(&path));
+            // 0.3 px² of white: 0.3 · 255 ≈ 77 in total, anti-aliased or splatted.
+            let (f, s) = (red_sum(&filled), red_sum(&splatted));
+            assert!(
+                (s - 77).abs() <= 1 && (f - s).abs() <= 30,
+                "filled {f}, splatted {s}"
+            );
+            // The splat lands in the pixel under the polygon's centre.
+            let (u, v) = ((x + 0.3) as usize, (y + 0.25) as usize);
+            assert!(splatted.data()[4 * (v * 32 + u)] > 70);
+        }
+        // Off the image: nothing happens.
+        let mut p = black();
+        splat(&mut p, &rect(40.0, 3.0, 0.5, 0.5), [1.0; 3], 0.25);
+        assert_eq!(red_sum(&p), 0);
     }
 }
