@@ -16,6 +16,7 @@ pub mod expr;
 pub mod geom;
 pub mod hybrid;
 pub mod plot;
+pub mod prelude;
 pub mod reach;
 pub mod report;
 pub mod scenario;

@@ -685,3 +685,50 @@ fn the_lab_camera_renders_and_tracks_in_the_closed_loop() {
     assert_ne!(o.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&o.stderr).contains("fog = 2 is outside [0, 1]"));
 }
+
+/// docs/guide.md's scenario, tight variant and typo, as its reader makes them.
+#[test]
+fn the_guides_scenario_does_what_the_guide_says() {
+    let guide = std::fs::read_to_string(root().join("docs/guide.md")).expect("docs/guide.md");
+    let start = guide.find("```json\n").expect("the guide shows a scenario") + 8;
+    let json = &guide[start..start + guide[start..].find("```").unwrap()];
+    let dir = out_dir("guide");
+    std::fs::create_dir_all(&dir).unwrap();
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let ok = write("thermostat.json", json);
+    let tight = write(
+        "thermostat-tight.json",
+        &json.replace("\"room.temp < 23\"", "\"room.temp < 20.5\""),
+    );
+    let typo = write(
+        "thermostat-typo.json",
+        &json.replace("\"init\": { \"temp\"", "\"init\": { \"tmep\""),
+    );
+    for (file, verdict) in [(&ok, Verdict::Safe), (&tight, Verdict::Unsafe)] {
+        let out = dir.join(format!("out-{verdict:?}"));
+        let o = versa(&["verify", file, "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(read_report(&out).verdict, verdict, "{file}");
+        assert!(out.join("t-room_temp.svg").exists());
+    }
+    let o = versa(&["check", &typo]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("agents[0].init.tmep: unknown state"), "{err}");
+    // falsify finds the tight file's violation and not the original's.
+    let f = dir.join("falsify");
+    let o = versa(&[
+        "falsify",
+        &tight,
+        "--budget",
+        "100",
+        "--out",
+        f.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    assert_eq!(read_report(&f).verdict, Verdict::Unsafe);
+}

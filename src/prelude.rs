@@ -1,0 +1,49 @@
+//! `use versa::prelude::*;`: the traits and types a program using Versa
+//! needs — agents, sensors and observers to implement, boxes, scenarios
+//! built in code, the analyses with their options and results, plots, and
+//! the registry that lets JSON scenarios name new agent kinds.
+//!
+//! This is the supported surface: it changes only with a note in the
+//! changelog of the release that changes it. Modules reached only through
+//! their full paths (`reach::closed_loop`, `reach::dryvr`,
+//! `hybrid::reach_tree`, `sensors::camera`, `analysis::darepc`, …) are the
+//! engine's internals and may change.
+//!
+//! The `rand` trait is imported anonymously, so the [`Rng`] a
+//! [`Sensor::observe`] gets can draw noise (`rng.random_range(-a..=a)`)
+//! without naming `rand`.
+//!
+//! ```
+//! use versa::prelude::*;
+//!
+//! let b = BoxN::from_bounds(&[("x", 0.0, 1.0), ("y", -1.0, 1.0)]).unwrap();
+//! assert_eq!(b.dim(), 2);
+//! let mut rng = rng_for(7, 0);
+//! let v: f64 = rng.random_range(-1.0..=1.0);
+//! assert!((-1.0..=1.0).contains(&v));
+//! ```
+
+pub use rand::Rng as _;
+
+pub use crate::agents::{Agent, AgentError, TimeModel, Transition};
+pub use crate::agents::{
+    ExprAgent, ExprAgentSpec, ExprControlSpec, ExprModeSpec, ExprTransitionSpec,
+};
+pub use crate::analysis::{falsify, points_in_tubes, simulate, verify};
+pub use crate::analysis::{
+    Counterexample, FalsifyOptions, FalsifyResult, Partition, SimulateOptions, SimulateResult,
+    Verdict, VerifyOptions, VerifyResult,
+};
+pub use crate::contracts::{Observer, ObserverRun};
+pub use crate::expr::Expr;
+pub use crate::geom::{rng_for, BoxN, Interval, Rng};
+pub use crate::hybrid::{
+    simulate_run, AgentSpec, Limits, Run, Scenario, ScenarioBuilder, ScenarioError, Trace,
+};
+pub use crate::plot::{render_svg, write_svg, PlotError, PlotOptions};
+pub use crate::reach::{
+    Bloat, DryvrOptions, Guarantee, Integrator, ReachError, Requirement, RequirementItem, TimedBox,
+};
+pub use crate::report::Report;
+pub use crate::scenario::{Loaded, Params, Registry};
+pub use crate::sensors::{Ideal, NoisyBox, Sensor, SensorError, SensorRun};
