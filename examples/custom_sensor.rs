@@ -148,7 +148,7 @@ fn scenario(sensor: Arc<dyn Sensor>) -> Result<Scenario, Box<dyn Error>> {
 /// The widest `y` extent of any tube's last box.
 fn final_y_width(res: &VerifyResult) -> f64 {
     let trees = res.partitions.iter().filter_map(|p| p.tree.as_ref());
-    let last = |b: &versa::reach::Tube| b.hi(b.len() - 1)[1] - b.lo(b.len() - 1)[1];
+    let last = |b: &Tube| b.hi(b.len() - 1)[1] - b.lo(b.len() - 1)[1];
     trees
         .flat_map(|t| &t.nodes)
         .map(|n| last(&n.agents[0].boxes))

@@ -3,11 +3,13 @@
 //! built in code, the analyses with their options and results, plots, and
 //! the registry that lets JSON scenarios name new agent kinds.
 //!
-//! This is the supported surface: it changes only with a note in the
-//! changelog of the release that changes it. Modules reached only through
-//! their full paths (`reach::closed_loop`, `reach::dryvr`,
-//! `hybrid::reach_tree`, `sensors::camera`, `analysis::darepc`, …) are the
-//! engine's internals and may change.
+//! This, with `versa::scenario::{load, from_str}` (JSON scenarios; too
+//! generic as names for a glob import) and `versa::cli` (the command line
+//! with your registry), is the surface programs are meant to use; the
+//! examples and docs/guide.md use nothing else. The engine's modules
+//! (`reach::closed_loop`, `reach::dryvr`, `hybrid`'s trees,
+//! `sensors::camera`, `analysis::darepc`, …) are public for those who need
+//! them, but they are internals and change as the engine does.
 //!
 //! The `rand` trait is imported anonymously, so the [`Rng`] a
 //! [`Sensor::observe`] gets can draw noise (`rng.random_range(-a..=a)`)
@@ -43,6 +45,7 @@ pub use crate::hybrid::{
 pub use crate::plot::{render_svg, write_svg, PlotError, PlotOptions};
 pub use crate::reach::{
     Bloat, DryvrOptions, Guarantee, Integrator, ReachError, Requirement, RequirementItem, TimedBox,
+    Tube, TubeBox,
 };
 pub use crate::report::Report;
 pub use crate::scenario::{Loaded, Params, Registry};

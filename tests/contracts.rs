@@ -454,3 +454,39 @@ fn closed_loop_data_runs_the_filter_in_the_loop_per_environment() {
     let again = p.draw(&l.scenario, &env, 100, 5, &|_| {}).unwrap();
     assert!((0..100).all(|i| again.y(i) == d.y(i) && again.x(i) == d.x(i)));
 }
+
+#[test]
+fn samples_in_runs_are_bounded_over_their_runs() {
+    // The same samples, once independent and once grouped as 40 runs of 50.
+    let e = env();
+    let (c, o) = learn_on(&e, 0.80, 0.05, 4);
+    let flat = draw(&o, &e, 2000, 9);
+    let mut grouped = Dataset::empty(
+        flat.state_names.clone(),
+        flat.env_names.clone(),
+        flat.observed.clone(),
+    );
+    for i in 0..flat.len() {
+        grouped.push_in_run((i / 50) as u64, flat.x(i), flat.e(i), flat.y(i));
+    }
+    let (a, b) = (
+        c.conformance(&flat).unwrap(),
+        c.conformance(&grouped).unwrap(),
+    );
+    assert_eq!((a.samples, a.joint, a.runs), (b.samples, b.joint, None));
+    assert_eq!(b.runs, Some(40));
+    // Equal runs: the runs' mean is the joint conformance, and the margin is
+    // that of 40 samples, not 2000.
+    let margin = hoeffding_epsilon(40, a.delta);
+    assert!((b.lower_bound - (b.joint - margin)).abs() < 1e-12, "{b:?}");
+    assert!(b.lower_bound < a.lower_bound - 0.1);
+    assert!(b.basis().contains("40 runs") && a.basis() == "Hoeffding");
+    // The runs survive a CSV round trip and filtering by environment.
+    let path = std::env::temp_dir().join(format!("versa-runs-{}.csv", std::process::id()));
+    grouped.write_csv(&path).unwrap();
+    let back = Dataset::read_csv(&path).unwrap();
+    assert_eq!(back, grouped);
+    let half = grouped.filter_env(|v| v[0] < 0.5);
+    assert!(half.in_runs() && (0..half.len()).all(|i| half.run(i).is_some()));
+    let _ = std::fs::remove_file(&path);
+}

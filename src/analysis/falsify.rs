@@ -119,6 +119,26 @@ impl Space {
 }
 
 /// Search for a violation: see the module documentation.
+///
+/// # Example
+///
+/// ```
+/// use versa::prelude::*;
+///
+/// // x starts in [1.0, 1.1]: above 1.05 the requirement fails at once.
+/// let loaded = versa::scenario::from_str(
+///     r#"{ "name": "decay", "horizon": 1.0, "dt": 0.01,
+///          "agents": [{ "id": "a", "kind": "expr", "states": ["x"], "mode": "m",
+///                       "modes": { "m": { "flow": { "x": "-x" } } },
+///                       "init": { "x": [1.0, 1.1] } }],
+///          "requirement": { "always": ["a.x < 1.05"] } }"#,
+///     &Registry::with_builtins(),
+/// )
+/// .unwrap();
+/// let res = falsify(&loaded.scenario, &FalsifyOptions::default());
+/// let c = res.counterexample.expect("a violating run");
+/// assert!(c.run.traces[0].points[0][1] >= 1.05);
+/// ```
 pub fn falsify(scn: &Scenario, opts: &FalsifyOptions) -> FalsifyResult {
     let start = Instant::now();
     let seed = opts.seed.unwrap_or(scn.seed);

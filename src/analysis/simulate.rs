@@ -40,6 +40,24 @@ pub struct SimulateResult {
 
 /// Run `opts.runs` simulations, initial states uniform in each agent's box;
 /// run `i` draws its initial state and sensor noise from `(seed, i)`.
+///
+/// # Example
+///
+/// ```
+/// use versa::prelude::*;
+///
+/// let loaded = versa::scenario::from_str(
+///     r#"{ "name": "decay", "horizon": 1.0, "dt": 0.01,
+///          "agents": [{ "id": "a", "kind": "expr", "states": ["x"], "mode": "m",
+///                       "modes": { "m": { "flow": { "x": "-x" } } },
+///                       "init": { "x": [1.0, 1.1] } }],
+///          "requirement": { "always": ["a.x < 2"] } }"#,
+///     &Registry::with_builtins(),
+/// )
+/// .unwrap();
+/// let res = simulate(&loaded.scenario, &SimulateOptions { runs: 5, seed: Some(1) });
+/// assert_eq!((res.runs.len(), res.violated), (5, 0));
+/// ```
 pub fn simulate(scn: &Scenario, opts: &SimulateOptions) -> SimulateResult {
     let seed = opts.seed.unwrap_or(scn.seed);
     let runs: Vec<Run> = (0..opts.runs)

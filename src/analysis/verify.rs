@@ -190,6 +190,33 @@ fn analyse(
 }
 
 /// Verify `scn`: see the module documentation.
+///
+/// # Example
+///
+/// ```
+/// use versa::prelude::*;
+///
+/// let loaded = versa::scenario::from_str(
+///     r#"{ "name": "decay", "horizon": 1.0, "dt": 0.01,
+///          "agents": [{ "id": "a", "kind": "expr", "states": ["x"], "mode": "m",
+///                       "modes": { "m": { "flow": { "x": "-x" } } },
+///                       "init": { "x": [1.0, 1.1] } }],
+///          "requirement": { "always": ["a.x < 1.2"] } }"#,
+///     &Registry::with_builtins(),
+/// )
+/// .unwrap();
+/// let scn = &loaded.scenario;
+/// let res = verify(scn, &VerifyOptions::default()).unwrap();
+/// assert_eq!(res.verdict, Verdict::Safe);
+/// // Every point of fresh simulations lies in the tubes.
+/// let sims = simulate(scn, &SimulateOptions { runs: 20, seed: Some(2) });
+/// let (inside, total) = points_in_tubes(&res.partitions, &sims.runs, scn.dt);
+/// assert_eq!(inside, total);
+/// // And the tubes plot.
+/// let report = Report::from_verify(scn, res, &sims.runs[..3]);
+/// let opts = PlotOptions { x: "t".into(), y: "a.x".into(), ..PlotOptions::default() };
+/// assert!(render_svg(&report, &opts).unwrap().starts_with("<svg"));
+/// ```
 pub fn verify(scn: &Scenario, opts: &VerifyOptions) -> Result<VerifyResult, ReachError> {
     opts.dryvr
         .validate()

@@ -186,9 +186,10 @@ fn print_conformance(what: &str, c: &Contract, k: &Conformance) {
         .map(|(d, f)| format!("{} {:.2} %", d.var, 100.0 * f))
         .collect();
     println!(
-        "  {what:<12} joint conformance {:.2} % of {} (Hoeffding: >= {:.2} % with confidence {} %); per dimension: {}",
+        "  {what:<12} joint conformance {:.2} % of {} ({}: >= {:.2} % with confidence {} %); per dimension: {}",
         100.0 * k.joint,
         k.samples,
+        k.basis(),
         100.0 * k.lower_bound,
         crate::contracts::confidence_percent(k.delta),
         per.join(", ")

@@ -428,11 +428,12 @@ fn summary(res: &DarepcResult, v: Option<&Validation>, t: Timing, written: &[Pat
         res.environment.cells.len()
     );
     println!(
-        "  contract: {:.2} % of {} fresh samples over Ẽ, so the true conformance is >= {:.2} % at confidence {} % (Hoeffding); calibrated to {:.2} % on its {} training samples (target pr + ε′ = {:.2} %)",
+        "  contract: {:.2} % of {} fresh samples over Ẽ, so the true conformance is >= {:.2} % at confidence {} % ({}); calibrated to {:.2} % on its {} training samples (target pr + ε′ = {:.2} %)",
         100.0 * res.validation.joint,
         res.validation.samples,
         100.0 * res.validation.lower_bound,
         crate::contracts::confidence_percent(res.contract.delta),
+        res.validation.basis(),
         100.0 * res.training.joint,
         res.training.samples,
         100.0 * (res.contract.pr + res.contract.epsilon),

@@ -41,7 +41,7 @@ use crate::scenario::{self, Loaded, Registry};
 /// Simulation-based reachability for hybrid, vision-in-the-loop control systems.
 #[derive(Parser)]
 #[command(name = "versa", version, about)]
-pub struct Cli {
+pub(crate) struct Cli {
     #[command(subcommand)]
     command: Command,
     /// Exit with status 1 when the verdict is this (or worse: `unknown` also fails on `unsafe`).
@@ -206,20 +206,31 @@ pub fn main_with(registry: Registry) -> ExitCode {
 }
 
 /// Parse `args` (the program's name first, as from `std::env::args_os`) and
-/// run the command with the kinds of `registry`: exactly what the `versa`
-/// binary does. `Err` is a usage error, bad input or an I/O failure.
+/// run the command with the kinds of `registry`, as the `versa` binary does:
+/// `--help` and `--version` print and give success, a usage error prints
+/// and gives status 2; `Err` is bad input or an I/O failure (the binary
+/// prints it and exits with 2).
 pub fn run_with<I, T>(args: I, registry: &Registry) -> Result<ExitCode>
 where
     I: IntoIterator<Item = T>,
     T: Into<std::ffi::OsString> + Clone,
 {
-    let cli = Cli::try_parse_from(args)?;
-    run(cli, registry)
+    match Cli::try_parse_from(args) {
+        Ok(cli) => run(cli, registry),
+        Err(e) => {
+            let _ = e.print();
+            Ok(if e.use_stderr() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::SUCCESS
+            })
+        }
+    }
 }
 
 /// Run a parsed command with the kinds of `registry`; `Err` is bad input or
 /// an I/O failure (exit status 2).
-pub fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
+pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
     let verdict = match cli.command {
         Command::Check { scenario } => {
             let loaded = load(&scenario, registry)?;

@@ -89,7 +89,8 @@ pub fn print(r: &Report, written: &[PathBuf]) {
             };
             println!("  partition {path}: {} — {}", p.verdict, p.reason);
         }
-    } else {
+    } else if r.analysis == "simulate" {
+        // falsify does not keep its runs, so it has no count to show.
         println!("  transitions  {}", s.transitions);
     }
     if let Some(f) = &r.falsify {

@@ -58,10 +58,29 @@ pub struct Conformance {
     /// Per observed dimension, the fraction inside its interval.
     pub per_dim: Vec<f64>,
     /// Hoeffding lower bound on the true conformance at confidence 1 − δ:
-    /// `joint − sqrt(ln(1/δ) / (2 n))`.
+    /// `joint − sqrt(ln(1/δ) / (2 n))` for independent samples; for samples
+    /// in closed-loop runs, over the runs (the independent units): the mean
+    /// of the runs' conformances minus `sqrt(ln(1/δ) / (2 runs))`.
     pub lower_bound: f64,
+    /// The number of runs the bound counts, when the samples come in runs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub runs: Option<usize>,
     /// The δ of the bound.
     pub delta: f64,
+}
+
+impl Conformance {
+    /// What the lower bound rests on: `Hoeffding`, or for samples in
+    /// closed-loop runs `Hoeffding over N runs` (the runs are independent,
+    /// the samples along one run are not).
+    pub fn basis(&self) -> String {
+        match self.runs {
+            None => "Hoeffding".into(),
+            Some(r) => {
+                format!("Hoeffding over its {r} runs: samples along one run are not independent")
+            }
+        }
+    }
 }
 
 /// A learned perception contract for one agent.
@@ -209,15 +228,40 @@ pub(crate) fn conformance(dims: &[DimContract], data: &Dataset, delta: f64) -> C
     }
     let frac = |c: usize| if n == 0 { 0.0 } else { c as f64 / n as f64 };
     let j = frac(joint);
+    let by_run = data.in_runs().then(|| run_conformance(dims, data));
+    let lower_bound = match &by_run {
+        _ if n == 0 => 0.0,
+        None => j - super::hoeffding_epsilon(n, delta),
+        Some(c) => {
+            c.iter().sum::<f64>() / c.len() as f64 - super::hoeffding_epsilon(c.len(), delta)
+        }
+    };
     Conformance {
         samples: n,
         joint: j,
         per_dim: per.into_iter().map(frac).collect(),
-        lower_bound: if n == 0 {
-            0.0
-        } else {
-            j - super::hoeffding_epsilon(n, delta)
-        },
+        lower_bound,
+        runs: by_run.map(|c| c.len()),
         delta,
     }
+}
+
+/// Per closed-loop run (in order of first appearance), the fraction of its
+/// samples inside M(x) in every dimension.
+fn run_conformance(dims: &[DimContract], data: &Dataset) -> Vec<f64> {
+    let mut runs: Vec<(u64, usize, usize)> = Vec::new();
+    let mut at = std::collections::HashMap::new();
+    for i in 0..data.len() {
+        let r = data.run(i).expect("a data set in runs");
+        let k = *at.entry(r).or_insert_with(|| {
+            runs.push((r, 0, 0));
+            runs.len() - 1
+        });
+        let (x, y) = (data.x(i), data.y(i));
+        runs[k].1 += dims.iter().zip(y).all(|(d, &v)| d.holds(x, v)) as usize;
+        runs[k].2 += 1;
+    }
+    runs.iter()
+        .map(|&(_, ok, all)| ok as f64 / all as f64)
+        .collect()
 }

@@ -59,6 +59,10 @@ pub struct Dataset {
     xs: Vec<f64>,
     es: Vec<f64>,
     ys: Vec<f64>,
+    /// Per sample, the closed-loop run it was observed on, when the samples
+    /// come in runs (closed-loop data): samples of one run are not
+    /// independent, runs are.
+    runs: Option<Vec<u64>>,
 }
 
 impl Dataset {
@@ -75,15 +79,39 @@ impl Dataset {
             xs: Vec::new(),
             es: Vec::new(),
             ys: Vec::new(),
+            runs: None,
         }
     }
 
-    /// Append a sample.
+    /// Append an independent sample (a data set in runs takes
+    /// [`Dataset::push_in_run`] only).
     pub fn push(&mut self, x: &[f64], e: &[f64], y: &[f64]) {
         debug_assert_eq!(x.len(), self.state_names.len());
+        debug_assert!(self.runs.is_none(), "a data set in runs takes push_in_run");
         self.xs.extend_from_slice(x);
         self.es.extend_from_slice(e);
         self.ys.extend_from_slice(y);
+    }
+
+    /// Append a sample observed on closed-loop run `run` (every sample of a
+    /// data set in runs must say its run).
+    pub fn push_in_run(&mut self, run: u64, x: &[f64], e: &[f64], y: &[f64]) {
+        debug_assert!(self.is_empty() || self.runs.is_some());
+        let runs = self.runs.get_or_insert_with(Vec::new);
+        runs.push(run);
+        self.xs.extend_from_slice(x);
+        self.es.extend_from_slice(e);
+        self.ys.extend_from_slice(y);
+    }
+
+    /// The run of sample `i`, when the samples come in runs.
+    pub fn run(&self, i: usize) -> Option<u64> {
+        self.runs.as_ref().map(|r| r[i])
+    }
+
+    /// Whether the samples come in closed-loop runs.
+    pub fn in_runs(&self) -> bool {
+        self.runs.is_some()
     }
 
     /// Number of samples.
@@ -128,7 +156,10 @@ impl Dataset {
         );
         for i in 0..self.len() {
             if keep(self.e(i)) {
-                out.push(self.x(i), self.e(i), self.y(i));
+                match self.run(i) {
+                    Some(r) => out.push_in_run(r, self.x(i), self.e(i), self.y(i)),
+                    None => out.push(self.x(i), self.e(i), self.y(i)),
+                }
             }
         }
         out
@@ -139,15 +170,17 @@ impl Dataset {
         self.filter_env(|e| env.contains_point(e))
     }
 
-    /// Write as CSV: a magic line, a header `x.NAME,…,e.NAME,…,y.NAME,…`, one row per sample.
+    /// Write as CSV: a magic line, a header `x.NAME,…,e.NAME,…,y.NAME,…`
+    /// (led by a `run` column for data in runs), one row per sample.
     pub fn write_csv(&self, path: &Path) -> Result<(), ContractError> {
         let mut s = String::with_capacity(self.len() * 16 * (self.state_names.len() + 4));
         s.push_str(MAGIC);
         s.push('\n');
         let head: Vec<String> = self
-            .state_names
+            .runs
             .iter()
-            .map(|n| format!("x.{n}"))
+            .map(|_| "run".to_string())
+            .chain(self.state_names.iter().map(|n| format!("x.{n}")))
             .chain(self.env_names.iter().map(|n| format!("e.{n}")))
             .chain(self.observed.iter().map(|n| format!("y.{n}")))
             .collect();
@@ -155,6 +188,10 @@ impl Dataset {
         s.push('\n');
         for i in 0..self.len() {
             let mut first = true;
+            if let Some(r) = self.run(i) {
+                let _ = write!(s, "{r}");
+                first = false;
+            }
             for v in self.x(i).iter().chain(self.e(i)).chain(self.y(i)) {
                 if !first {
                     s.push(',');
@@ -181,7 +218,8 @@ impl Dataset {
             .next()
             .ok_or_else(|| io(path, "missing the header line"))?;
         let (mut sn, mut en, mut on) = (Vec::new(), Vec::new(), Vec::new());
-        for (c, col) in head.split(',').enumerate() {
+        let in_runs = head.split(',').next().map(str::trim) == Some("run");
+        for (c, col) in head.split(',').enumerate().skip(in_runs as usize) {
             let col = col.trim();
             match col.split_once('.') {
                 Some(("x", n)) if en.is_empty() && on.is_empty() => sn.push(n.to_string()),
@@ -208,7 +246,7 @@ impl Dataset {
                 ));
             }
         }
-        let w = sn.len() + en.len() + on.len();
+        let w = in_runs as usize + sn.len() + en.len() + on.len();
         let mut d = Dataset::empty(sn, en, on);
         let mut row = Vec::with_capacity(w);
         for (l, line) in lines.enumerate() {
@@ -229,8 +267,20 @@ impl Dataset {
                     format!("line {}: {} fields, the header has {w}", l + 3, row.len()),
                 ));
             }
+            let row = &row[in_runs as usize..];
             let (a, b) = (d.state_names.len(), d.state_names.len() + d.env_names.len());
-            d.push(&row[..a], &row[a..b], &row[b..]);
+            if in_runs {
+                let r = line.split(',').next().unwrap_or("").trim();
+                let run = r.parse::<u64>().map_err(|_| {
+                    io(
+                        path,
+                        format!("line {}: run `{r}` is not a run number", l + 3),
+                    )
+                })?;
+                d.push_in_run(run, &row[..a], &row[a..b], &row[b..]);
+            } else {
+                d.push(&row[..a], &row[a..b], &row[b..]);
+            }
         }
         Ok(d)
     }

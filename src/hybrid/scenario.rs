@@ -129,6 +129,40 @@ pub struct ScenarioBuilder {
 
 impl Scenario {
     /// Start building a scenario.
+    ///
+    /// # Example
+    ///
+    /// ```
+    /// use std::sync::Arc;
+    /// use versa::prelude::*;
+    ///
+    /// /// ẋ = −x.
+    /// struct Decay(Vec<String>);
+    /// impl Agent for Decay {
+    ///     fn kind(&self) -> &str { "decay" }
+    ///     fn state_names(&self) -> &[String] { &self.0 }
+    ///     fn derivative(&self, _m: usize, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
+    ///         dx[0] = -x[0];
+    ///     }
+    /// }
+    ///
+    /// let scn = Scenario::builder("decay")
+    ///     .agent(AgentSpec {
+    ///         id: "a".into(),
+    ///         agent: Arc::new(Decay(vec!["x".into()])),
+    ///         sensor: Arc::new(Ideal),
+    ///         mode: "default".into(),
+    ///         init: BoxN::from_bounds(&[("x", 1.0, 1.1)]).unwrap(),
+    ///     })
+    ///     .horizon(1.0)
+    ///     .dt(0.01)
+    ///     .requirement(Requirement {
+    ///         items: vec![RequirementItem::Always(Expr::parse("a.x < 1.2").unwrap())],
+    ///     })
+    ///     .build()
+    ///     .unwrap();
+    /// assert_eq!(verify(&scn, &VerifyOptions::default()).unwrap().verdict, Verdict::Safe);
+    /// ```
     pub fn builder(name: impl Into<String>) -> ScenarioBuilder {
         ScenarioBuilder {
             name: name.into(),

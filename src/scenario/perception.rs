@@ -202,7 +202,7 @@ impl Perception {
                 .collect();
             next += batch as u64;
             let before = d.len();
-            for (e, log) in runs {
+            for (run, (e, log)) in (next - batch as u64..).zip(runs) {
                 for (_, x, y) in log {
                     if d.len() == n {
                         break;
@@ -212,7 +212,7 @@ impl Perception {
                         continue;
                     }
                     let est: Vec<f64> = idx.iter().map(|&i| y[i]).collect();
-                    d.push(&x, &e, &est);
+                    d.push_in_run(run, &x, &e, &est);
                 }
             }
             if d.len() == before {

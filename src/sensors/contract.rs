@@ -97,13 +97,16 @@ impl Sensor for ContractSensor {
         let c = &self.contract;
         let vars: Vec<&str> = c.dims.iter().map(|d| d.var.as_str()).collect();
         Some(format!(
-            "observations of {} lie in the perception contract M(x) (target pr = {}); on {} fresh samples it held {:.2} %, so the true conformance is >= {:.2} % at confidence {} % (Hoeffding; fitted on {} samples at {:.2} %), for states of the contract's region and environments {}",
+            "observations of {} lie in the perception contract M(x) (target pr = {}); on {} fresh samples it held {:.2} %, so the true conformance is >= {:.2} % at confidence {} % ({}; fitted on {} samples at {:.2} %), for states of the contract's region and environments {}",
             vars.join(", "),
             c.pr,
             c.validation.as_ref().map_or(0, |v| v.samples),
             100.0 * c.validation.as_ref().map_or(f64::NAN, |v| v.joint),
             100.0 * c.validation.as_ref().map_or(f64::NAN, |v| v.lower_bound),
             crate::contracts::confidence_percent(c.delta),
+            c.validation
+                .as_ref()
+                .map_or_else(|| "Hoeffding".into(), |v| v.basis()),
             c.training.samples,
             100.0 * c.training.joint,
             c.environment_text()

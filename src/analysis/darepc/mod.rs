@@ -906,11 +906,12 @@ fn guarantee(
     tubes: usize,
 ) -> Guarantee {
     let pc = format!(
-        "the contract M over the kept environments Ẽ held on {:.2} % of {} fresh samples drawn uniformly over Ẽ, so its true conformance there is >= {:.2} % with confidence {} % (Hoeffding); it was calibrated to {:.2} % on its {} training samples (Proposition 2 read on them gives >= {:.2} %, an optimistic figure: M was fitted and Ẽ chosen on those samples)",
+        "the contract M over the kept environments Ẽ held on {:.2} % of {} fresh samples drawn uniformly over Ẽ, so its true conformance there is >= {:.2} % with confidence {} % ({}); it was calibrated to {:.2} % on its {} training samples (Proposition 2 read on them gives >= {:.2} %, an optimistic figure: M was fitted and Ẽ chosen on those samples)",
         100.0 * validation.joint,
         validation.samples,
         100.0 * validation.lower_bound,
         crate::contracts::confidence_percent(contract.delta),
+        validation.basis(),
         100.0 * contract.training.joint,
         contract.training.samples,
         100.0 * contract.training.lower_bound,

@@ -6,7 +6,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use super::keypoint::{crop_origin, planar, runway_centre, Planar, CROP, KEYPOINTS, LOCATOR_SCALE};
+use super::keypoint::{
+    crop_origin, detector_window, locator_view, runway_centre, Planar, CROP, KEYPOINTS,
+};
 use super::{camera_pose, keypoints, noise_seed, Lighting, PinholeCamera, Renderer, Scene};
 
 /// Where training views are taken: a box of aircraft states ⟨x, y, z, ψ, θ⟩
@@ -94,14 +96,12 @@ pub fn sample_at(state: [f64; 5], env: [f64; 2], shift: (f64, f64)) -> Option<Sa
         camera,
     };
     let seed = noise_seed(&state, &env);
-    let small = r.render_scaled(&pose, &light, seed, LOCATOR_SCALE as u32);
-    let window = r.render_window(&pose, &light, seed, origin, (CROP as u32, CROP as u32));
     Some(Sample {
         state,
         env,
-        locator: planar(&small),
+        locator: locator_view(&r, &pose, &light, seed),
         centre,
-        crop: planar(&window),
+        crop: detector_window(&r, &pose, &light, seed, origin),
         origin,
         keypoints: labels,
     })

@@ -1,8 +1,12 @@
 //! The tensors the keypoint networks see and what their outputs mean: the
-//! locator's shrunken full view, the detector's full-resolution crop, and the
-//! decoding of their heatmaps into pixel positions. Training data
-//! (`versa keypoint-data`) and inference share these functions, so the
-//! networks are used exactly as they were trained.
+//! locator's view at a quarter of the resolution ([`locator_view`]), the
+//! detector's full-resolution window ([`detector_window`]), and the decoding
+//! of their heatmaps into pixel positions. Training data (`versa
+//! keypoint-data`) and the observer ĥ both render through these two
+//! functions, so the networks see what they were trained on.
+//! [`locator_input`] and [`crop`] cut the same tensors from a whole rendered
+//! image instead (`RunwayCamera::detect`): close, not identical (the whole
+//! image's box-filtered noise and anti-aliasing).
 //!
 //! Pixel coordinates are continuous: pixel (u, v) covers [u, u+1) × [v, v+1),
 //! as in the renderer and the pinhole projection.
@@ -10,7 +14,9 @@
 use nalgebra::Point2;
 use tiny_skia::Pixmap;
 
-/// The locator sees the full 640 × 480 image shrunk by this factor (box filter).
+use super::{CameraPose, Lighting, Renderer};
+
+/// The locator sees the 640 × 480 view at 1/this of the resolution.
 pub const LOCATOR_SCALE: usize = 4;
 /// Locator input width (px).
 pub const LOCATOR_W: usize = 160;
@@ -41,6 +47,25 @@ impl Planar {
     pub fn to_f32(&self) -> Vec<f32> {
         self.data.iter().map(|&b| b as f32 / 255.0).collect()
     }
+}
+
+/// The locator's input: the view from `pose` rendered at 1/[`LOCATOR_SCALE`]
+/// of the camera's resolution.
+pub fn locator_view(r: &Renderer, pose: &CameraPose, light: &Lighting, seed: u64) -> Planar {
+    planar(&r.render_scaled(pose, light, seed, LOCATOR_SCALE as u32))
+}
+
+/// The detector's input: the [`CROP`] × [`CROP`] full-resolution window of the
+/// view whose top-left pixel is `origin`, rendered on its own.
+pub fn detector_window(
+    r: &Renderer,
+    pose: &CameraPose,
+    light: &Lighting,
+    seed: u64,
+    origin: (i64, i64),
+) -> Planar {
+    let side = CROP as u32;
+    planar(&r.render_window(pose, light, seed, origin, (side, side)))
 }
 
 /// A whole image as planar RGB (alpha dropped).

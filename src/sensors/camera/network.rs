@@ -103,11 +103,11 @@ impl Net for TractNet {
     fn run(&self, input: &[f32]) -> Result<Vec<f32>, NetError> {
         let err = |e: TractError| NetError(format!("tract: {e:#}"));
         let t = Tensor::from_shape(&self.shape, input).map_err(err)?;
-        let out = self.plan.run(tvec!(t.into())).map_err(err)?;
-        let view = out[0].to_plain_array_view::<f32>().map_err(err)?;
-        let values = view.iter().copied().collect();
+        let out = self.plan.run(tvec!(t.into()));
         clear_upper_vector_state();
-        Ok(values)
+        let out = out.map_err(err)?;
+        let view = out[0].to_plain_array_view::<f32>().map_err(err)?;
+        Ok(view.iter().copied().collect())
     }
 }
 
@@ -118,20 +118,16 @@ impl Net for TractNet {
 pub(crate) fn clear_upper_vector_state() {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: `vzeroupper` only zeroes bits 128 and up of the vector
-        // registers, which no live Rust value holds across this call; it
-        // exists wherever AVX does, checked above.
-        unsafe {
-            std::arch::asm!(
-                "vzeroupper",
-                out("xmm0") _, out("xmm1") _, out("xmm2") _, out("xmm3") _,
-                out("xmm4") _, out("xmm5") _, out("xmm6") _, out("xmm7") _,
-                out("xmm8") _, out("xmm9") _, out("xmm10") _, out("xmm11") _,
-                out("xmm12") _, out("xmm13") _, out("xmm14") _, out("xmm15") _,
-                options(nomem, nostack, preserves_flags)
-            )
-        };
+        // SAFETY: the CPU has AVX (checked above), all `zero_upper` needs.
+        unsafe { zero_upper() }
     }
+}
+
+/// `vzeroupper`, through the intrinsic (the compiler knows what it clobbers).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn zero_upper() {
+    std::arch::x86_64::_mm256_zeroupper();
 }
 
 /// Load a network for `engine` with input `shape`.

@@ -7,8 +7,8 @@ use nalgebra::{Point2, Point3};
 use tiny_skia::Pixmap;
 
 use super::keypoint::{
-    crop, crop_origin, detector_to_image, locator_input, locator_to_image, peak, planar, Peak,
-    Planar, CROP, KEYPOINTS, LOCATOR_SCALE,
+    crop, crop_origin, detector_to_image, detector_window, locator_input, locator_to_image,
+    locator_view, peak, Peak, Planar, KEYPOINTS,
 };
 use super::network::{KeypointNets, NetError, DETECTOR_MAP, LOCATOR_MAP};
 use super::pnp::{solve_pnp_ransac, PnpOptions};
@@ -117,7 +117,7 @@ impl RunwayCamera {
     /// The rendered view of state `x` under environment ⟨ambient, sun⟩ `e`.
     pub fn view(&self, x: &[f64], e: &[f64]) -> Pixmap {
         self.renderer()
-            .render(&camera_pose(x), &lighting(e), noise_seed(x, e))
+            .render(&camera_pose(x), &Lighting::from_env(e), noise_seed(x, e))
     }
 
     fn renderer(&self) -> Renderer<'_> {
@@ -130,24 +130,28 @@ impl RunwayCamera {
     /// What ĥ sees and finds at state `x` under environment `e`. Only what
     /// the networks look at is rendered: the view at the locator's
     /// resolution, then the detector's full-resolution window where the
-    /// locator puts the runway ([`Renderer::render_scaled`],
-    /// [`Renderer::render_window`]); [`RunwayCamera::detect`] on the whole
-    /// [`RunwayCamera::view`] finds nearly the same (the images differ by
-    /// the rasteriser's rounding and the small view's own noise).
+    /// locator puts the runway ([`locator_view`], [`detector_window`]), as
+    /// the networks' training data were. [`RunwayCamera::detect`] on the
+    /// whole [`RunwayCamera::view`] finds nearly the same (its tensors are cut
+    /// from the whole image: box-filtered noise and anti-aliasing).
+    ///
+    /// [`locator_view`]: super::keypoint::locator_view
+    /// [`detector_window`]: super::keypoint::detector_window
     pub fn observe(&self, x: &[f64], e: &[f64]) -> Result<Detection, NetError> {
         let (r, pose, light, seed) = (
             self.renderer(),
             camera_pose(x),
-            lighting(e),
+            Lighting::from_env(e),
             noise_seed(x, e),
         );
-        let small = r.render_scaled(&pose, &light, seed, LOCATOR_SCALE as u32);
-        self.find(&planar(&small), |origin| {
-            planar(&r.render_window(&pose, &light, seed, origin, (CROP as u32, CROP as u32)))
+        self.find(&locator_view(&r, &pose, &light, seed), |origin| {
+            detector_window(&r, &pose, &light, seed, origin)
         })
     }
 
-    /// Run the networks and PnP on a whole image.
+    /// Run the networks and PnP on a whole image (its tensors cut with
+    /// `locator_input` and `crop`: close to, not the same as, what
+    /// [`RunwayCamera::observe`] and the training data render).
     pub fn detect(&self, pix: &Pixmap) -> Result<Detection, NetError> {
         if (pix.width(), pix.height()) != (self.camera.width, self.camera.height) {
             return Err(NetError(format!(
@@ -250,14 +254,6 @@ impl RunwayCamera {
             }
             Err(e) => det.fallback = Some(format!("PnP: {e}")),
         }
-    }
-}
-
-/// The lighting of environment ⟨ambient, sun⟩.
-fn lighting(e: &[f64]) -> Lighting {
-    Lighting {
-        ambient: e[0],
-        sun: e[1],
     }
 }
 

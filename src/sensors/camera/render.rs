@@ -1,7 +1,10 @@
 //! Rendering the runway scene with the shared renderer ([`crate::sensors::render`]):
 //! every ground polygon is clipped at the camera's near plane, projected and
-//! filled; its colour comes from a physically motivated lighting model
-//! evaluated at its centre.
+//! filled (or, when it is at most a pixel across, splatted:
+//! [`crate::sensors::render::Raster`]); its colour comes from a physically
+//! motivated lighting model evaluated at its centre. The whole image, a
+//! window of it ([`Renderer::render_window`]) or the view at a fraction of
+//! the resolution ([`Renderer::render_scaled`]) are rendered the same way.
 //!
 //! Lighting under the environment ⟨ambient, sun⟩:
 //!
@@ -19,8 +22,10 @@
 //!   distance (1 − exp(−d / 9 km));
 //! - a bloom (a radial glow around the sun's image position, and a veil over
 //!   the whole image) when the sun is near the view;
-//! - sensor noise: per pixel, uniform ±4/255, seeded from the bits of the
-//!   pose and the environment, so an image is a function of (x, e).
+//! - sensor noise: per pixel and channel, uniform ±4/255 (±1/255 in the
+//!   quarter-resolution view), a hash of the bits of the pose and the
+//!   environment and of the pixel's index, so an image is a function of
+//!   (x, e) and a window has the whole image's noise.
 
 use nalgebra::{Point3, Vector3};
 use tiny_skia::{
@@ -61,6 +66,14 @@ const NEAR: f64 = 0.5;
 const HAZE_M: f64 = 9000.0;
 
 impl Lighting {
+    /// The lighting of an environment vector ⟨ambient, sun⟩ (at least two values).
+    pub fn from_env(e: &[f64]) -> Lighting {
+        Lighting {
+            ambient: e[0],
+            sun: e[1],
+        }
+    }
+
     /// The sun's elevation above the runway plane (rad).
     pub fn sun_elevation(&self) -> f64 {
         SUN_TOP - self.sun
@@ -129,13 +142,19 @@ impl Renderer<'_> {
     /// Render the view from `pose` under `light`; `noise_seed` seeds the sensor noise.
     pub fn render(&self, pose: &CameraPose, light: &Lighting, noise_seed: u64) -> Pixmap {
         let mut pix = self.paint(&self.camera, (0, 0), pose, light);
-        add_noise_at(&mut pix, noise_seed, NOISE, (0, 0), self.camera.width);
+        add_noise_at(&mut pix, noise_seed, NOISE, (0, 0), self.size());
         pix
+    }
+
+    /// The camera's image size (px).
+    fn size(&self) -> (u32, u32) {
+        (self.camera.width, self.camera.height)
     }
 
     /// The window `width` × `height` of [`Renderer::render`]'s image whose
     /// top-left pixel is `origin`, rendered on its own: the same scene, light
     /// and noise (up to the rasteriser's rounding), black outside the image.
+    /// `width` and `height` are at least 1.
     pub fn render_window(
         &self,
         pose: &CameraPose,
@@ -146,7 +165,7 @@ impl Renderer<'_> {
     ) -> Pixmap {
         let view = self.camera.window(origin, width, height);
         let mut pix = self.paint(&view, origin, pose, light);
-        add_noise_at(&mut pix, noise_seed, NOISE, origin, self.camera.width);
+        add_noise_at(&mut pix, noise_seed, NOISE, origin, self.size());
         let (w, h) = (self.camera.width as i64, self.camera.height as i64);
         for (v, row) in pix
             .data_mut()
@@ -166,7 +185,8 @@ impl Renderer<'_> {
 
     /// The view at 1/`k` of the resolution, rendered on its own (close to
     /// averaging k × k blocks of [`Renderer::render`]'s image): noise of
-    /// ±(4/k)/255, at least ±1/255, as the average of k² pixels has.
+    /// ±(4/k)/255, at least ±1/255, as the average of k² pixels has. `k` is
+    /// taken between 1 and the image's shorter side.
     pub fn render_scaled(
         &self,
         pose: &CameraPose,
@@ -174,16 +194,12 @@ impl Renderer<'_> {
         noise_seed: u64,
         k: u32,
     ) -> Pixmap {
+        let k = k.clamp(1, self.camera.width.min(self.camera.height).max(1));
         let view = self.camera.scaled(k);
         let mut pix = self.paint(&view, (0, 0), pose, light);
-        let amplitude = (NOISE as u32 / k.max(1)).max(1) as u8;
-        add_noise_at(
-            &mut pix,
-            mix(noise_seed, k as u64),
-            amplitude,
-            (0, 0),
-            view.width,
-        );
+        let amplitude = (NOISE as u32 / k).max(1) as u8;
+        let size = (view.width, view.height);
+        add_noise_at(&mut pix, mix(noise_seed, k as u64), amplitude, (0, 0), size);
         pix
     }
 
@@ -228,10 +244,11 @@ impl Renderer<'_> {
             &fog,
             render::Raster {
                 near: NEAR,
-                splat_below: 1.0,
+                splat_within: 1.0,
             },
         );
-        bloom(&mut pix, view, view.focal * GLOW, pose, light);
+        let glow = GLOW * self.camera.width as f64 * scale;
+        bloom(&mut pix, view, glow, pose, light);
         pix
     }
 
@@ -305,8 +322,8 @@ fn bloom(
     pix.fill_rect(full, &paint, Transform::identity(), None);
 }
 
-/// The glow's radius as a multiple of the focal length (0.45 of the image's width).
-const GLOW: f64 = 0.23;
+/// The glow's radius as a fraction of the image's width.
+const GLOW: f64 = 0.45;
 
 /// Half-side of the far-ground square around the camera (m).
 const FAR_GROUND_M: f64 = 60_000.0;

@@ -76,14 +76,21 @@ impl PinholeCamera {
         }
     }
 
-    /// The same view at 1/`k` of the resolution (each pixel covers k × k of this one's).
+    /// The same view at 1/`k` of the resolution (each pixel covers k × k of
+    /// this one's; `k` = 0 is taken as 1): the principal point stays where
+    /// it was, in the new pixels.
     pub fn scaled(&self, k: u32) -> PinholeCamera {
         let k = k.max(1);
+        let (width, height) = (self.width / k, self.height / k);
+        let (cx, cy) = self.principal();
         PinholeCamera {
-            width: self.width / k,
-            height: self.height / k,
+            width,
+            height,
             focal: self.focal / k as f64,
-            shift: self.shift.map(|s| s / k as f64),
+            shift: [
+                cx / k as f64 - width as f64 / 2.0,
+                cy / k as f64 - height as f64 / 2.0,
+            ],
         }
     }
 

@@ -56,18 +56,23 @@ pub fn noise_seed(x: &[f64], e: &[f64]) -> u64 {
 
 /// Uniform noise of ±`amplitude`/255 per channel (alpha skipped) on a window
 /// of a bigger image: the window's pixel (u, v) is the pixel (u + origin.0,
-/// v + origin.1) of an image `width` px wide, and its noise is a hash of
-/// `seed` and that pixel's index, so a window gets the very noise the whole
-/// image has there. Pixels outside the bigger image (negative coordinates,
-/// or past its `width`) are left alone.
-pub fn add_noise_at(pix: &mut Pixmap, seed: u64, amplitude: u8, origin: (i64, i64), width: u32) {
+/// v + origin.1) of an image of `size` = (width, height) px, and its noise is
+/// a hash of `seed` and that pixel's index, so a window gets the very noise
+/// the whole image has there. Pixels outside the bigger image are left alone.
+pub fn add_noise_at(
+    pix: &mut Pixmap,
+    seed: u64,
+    amplitude: u8,
+    origin: (i64, i64),
+    (width, height): (u32, u32),
+) {
     let w = pix.width() as usize;
     let span = 2 * amplitude as u32 + 1;
     let a = amplitude as i16;
     let key = mix(seed, 0x0070_6978_656c);
     for (v, row) in pix.data_mut().chunks_exact_mut(4 * w).enumerate() {
         let y = origin.1 + v as i64;
-        if y < 0 {
+        if y < 0 || y >= height as i64 {
             continue;
         }
         for (u, px) in row.chunks_exact_mut(4).enumerate() {

@@ -116,18 +116,23 @@ fn shaded(p: &Polygon, pose: &CameraPose, lights: &dyn Lights, fog: &Fog) -> [f6
     fog.apply(lit, (pose.centre - c).norm())
 }
 
-/// How [`draw`] rasterises: the near clipping plane, and below what
-/// projected area a polygon is splatted instead of filled.
+/// How [`draw`] rasterises: the near clipping plane, and which polygons are
+/// splatted instead of filled.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Raster {
     /// The clipping plane (m in front of the camera).
     pub near: f64,
-    /// A polygon whose projected area (px²) is below this is not filled but
-    /// splatted: its colour is blended, with its area as the opacity, into
-    /// the pixel under its centre — what anti-aliased filling gives a
-    /// sub-pixel polygon, up to where within one or two pixels its coverage
-    /// lands, for a fraction of the cost (far fields near the horizon).
-    pub splat_below: f64,
+    /// Splat a polygon whose projection is at most this many pixels across in
+    /// one direction (0: fill every polygon). Its colour is blended into the
+    /// pixels its bounding box spans along the other direction (one pixel
+    /// for a speck, a row for a horizontal sliver, a column for a vertical
+    /// one), each with the polygon's area over that span as the opacity:
+    /// the coverage it has, up to which of the (at most two) rows or columns
+    /// across it the coverage lands, for a fraction of the cost of filling
+    /// (far fields near the horizon, distant markings). Filling would lose
+    /// thin horizontal slivers: tiny-skia's anti-aliasing samples 4
+    /// sub-scanlines per pixel row, and a sliver between them gets nothing.
+    pub splat_within: f64,
 }
 
 impl Raster {
@@ -135,14 +140,14 @@ impl Raster {
     pub const fn clipped(near: f64) -> Raster {
         Raster {
             near,
-            splat_below: 0.0,
+            splat_within: 0.0,
         }
     }
 }
 
 /// Draw polygons in the order given (coplanar layers: fields, runway, paint),
-/// each shaded at its centre and anti-aliased. Polygons facing away from the
-/// camera are skipped.
+/// each shaded at its centre and anti-aliased (or splatted, see [`Raster`]).
+/// Polygons facing away from the camera are skipped.
 #[allow(clippy::too_many_arguments)]
 pub fn draw<'a>(
     pix: &mut Pixmap,
@@ -162,10 +167,7 @@ pub fn draw<'a>(
         }
         if let Some(path) = project_polygon(camera, pose, &p.vertices, raster.near) {
             let c = shaded(p, pose, lights, fog);
-            let area = path_area(&path);
-            if area < raster.splat_below {
-                splat(pix, &path, c, area);
-            } else {
+            if !splat(pix, &path, c, raster.splat_within) {
                 fill_path(pix, &path, c, true);
             }
         }
@@ -185,26 +187,59 @@ fn path_area(path: &Path) -> f64 {
     twice.abs() / 2.0
 }
 
-/// Blend colour `c` with opacity `area` (≤ 1) into the pixel under the
-/// path's vertex mean (an opaque image).
-fn splat(pix: &mut Pixmap, path: &Path, c: [f64; 3], area: f64) {
-    let pts = path.points();
-    let n = pts.len() as f64;
-    let (sx, sy) = pts
-        .iter()
-        .fold((0.0, 0.0), |(x, y), p| (x + p.x as f64, y + p.y as f64));
-    let (u, v) = ((sx / n).floor(), (sy / n).floor());
-    let (w, h) = (pix.width() as f64, pix.height() as f64);
-    if !(0.0..w).contains(&u) || !(0.0..h).contains(&v) {
-        return;
+/// Splat `path` in colour `c` when it is at most `within` px across in one
+/// direction (see [`Raster::splat_within`]); `false` when it must be filled.
+/// Splats only into opaque pixels (an image that has been filled first).
+fn splat(pix: &mut Pixmap, path: &Path, c: [f64; 3], within: f64) -> bool {
+    let b = path.bounds();
+    let (l, t, r, btm) = (
+        b.left() as f64,
+        b.top() as f64,
+        b.right() as f64,
+        b.bottom() as f64,
+    );
+    let (w, h) = (r - l, btm - t);
+    if w.min(h) > within {
+        return false;
     }
-    let a = area.clamp(0.0, 1.0);
-    let i = 4 * (v as usize * pix.width() as usize + u as usize);
-    let px = &mut pix.data_mut()[i..i + 3];
-    for (b, ch) in px.iter_mut().zip(c) {
-        let old = *b as f64;
-        *b = (old + (encode(ch) as f64 - old) * a).round() as u8;
+    let area = path_area(path);
+    let enc = c.map(|v| encode(v) as f64);
+    let (iw, ih) = (pix.width() as i64, pix.height() as i64);
+    // The span along the long side, and the fixed row or column across it.
+    let (lo, hi, across, horizontal) = if w >= h {
+        (l, r, ((t + btm) / 2.0).floor() as i64, true)
+    } else {
+        (t, btm, ((l + r) / 2.0).floor() as i64, false)
+    };
+    if across < 0 || across >= if horizontal { ih } else { iw } {
+        return true;
     }
+    let len = (hi - lo).max(1e-9);
+    let stride = pix.width() as usize;
+    let data = pix.data_mut();
+    let first = lo.floor().max(0.0) as i64;
+    let last = (hi.ceil() as i64).min(if horizontal { iw } else { ih });
+    for k in first..last {
+        // The span's length inside pixel k, times the polygon's area per unit of span.
+        let overlap = (hi.min(k as f64 + 1.0) - lo.max(k as f64)).max(0.0);
+        let a = if hi - lo < 1e-9 {
+            area
+        } else {
+            area * overlap / len
+        }
+        .clamp(0.0, 1.0);
+        let (u, v) = if horizontal { (k, across) } else { (across, k) };
+        let i = 4 * (v as usize * stride + u as usize);
+        let px = &mut data[i..i + 4];
+        if px[3] != 255 {
+            continue;
+        }
+        for (b, e) in px.iter_mut().zip(enc) {
+            let old = *b as f64;
+            *b = (old + (e - old) * a).round() as u8;
+        }
+    }
+    true
 }
 
 /// Draw polygons far to near (the painter's algorithm, by centre distance),
@@ -290,25 +325,61 @@ mod tests {
     }
 
     #[test]
-    fn a_splatted_sub_pixel_polygon_adds_about_what_filling_it_adds() {
+    fn a_splatted_speck_adds_about_what_filling_it_adds() {
         for (x, y) in [(10.2, 7.3), (3.6, 3.1), (20.0, 5.5)] {
             let path = rect(x, y, 0.6, 0.5);
             let (mut filled, mut splatted) = (black(), black());
             fill_path(&mut filled, &path, [1.0; 3], true);
-            splat(&mut splatted, &path, [1.0; 3], path_area(&path));
+            assert!(splat(&mut splatted, &path, [1.0; 3], 1.0));
             // 0.3 px² of white: 0.3 · 255 ≈ 77 in total, anti-aliased or splatted.
             let (f, s) = (red_sum(&filled), red_sum(&splatted));
             assert!(
                 (s - 77).abs() <= 1 && (f - s).abs() <= 30,
                 "filled {f}, splatted {s}"
             );
-            // The splat lands in the pixel under the polygon's centre.
-            let (u, v) = ((x + 0.3) as usize, (y + 0.25) as usize);
-            assert!(splatted.data()[4 * (v * 32 + u)] > 70);
+            // It lands in the row under the polygon's centre, in the pixels it spans.
+            let v = (y + 0.25) as usize;
+            let lit: Vec<usize> = (0..32 * 16)
+                .filter(|&i| splatted.data()[4 * i] > 0)
+                .collect();
+            assert!(lit
+                .iter()
+                .all(|&i| i / 32 == v && (x as usize..=(x + 0.6) as usize).contains(&(i % 32))));
         }
         // Off the image: nothing happens.
         let mut p = black();
-        splat(&mut p, &rect(40.0, 3.0, 0.5, 0.5), [1.0; 3], 0.25);
+        assert!(splat(&mut p, &rect(40.0, 3.0, 0.5, 0.5), [1.0; 3], 1.0));
         assert_eq!(red_sum(&p), 0);
+    }
+
+    #[test]
+    fn a_splatted_sliver_spreads_over_the_pixels_it_spans() {
+        // 6.5 × 0.1 px, horizontal and vertical: 0.65 px² over the 7 pixels it spans.
+        for (w, h) in [(6.5, 0.1), (0.1, 6.5)] {
+            let path = rect(4.25, 4.45, w, h);
+            let (mut filled, mut splatted) = (black(), black());
+            fill_path(&mut filled, &path, [1.0; 3], true);
+            assert!(splat(&mut splatted, &path, [1.0; 3], 1.0));
+            let lit = |p: &Pixmap| p.data().chunks_exact(4).filter(|c| c[0] > 0).count();
+            let (f, s) = (red_sum(&filled), red_sum(&splatted));
+            assert!((s - 166).abs() <= 4, "splatted {s}");
+            assert_eq!(lit(&splatted), 7, "{w} × {h}");
+            // tiny-skia's anti-aliasing samples 4 sub-scanlines per pixel
+            // row: a 0.1 px horizontal sliver falls between them and is lost.
+            assert!(f < s, "filled {f}");
+        }
+        // Wider than the limit both ways: filled, not splatted.
+        assert!(!splat(
+            &mut black(),
+            &rect(1.0, 1.0, 2.0, 2.0),
+            [1.0; 3],
+            1.0
+        ));
+        assert!(!splat(
+            &mut black(),
+            &rect(1.0, 1.0, 0.5, 0.5),
+            [1.0; 3],
+            0.0
+        ));
     }
 }
