@@ -93,10 +93,7 @@ pub fn run(
     let camera = PinholeCamera::default();
     let scene = Scene::default();
     let pose = camera_pose(&x);
-    let light = Lighting {
-        ambient: e[0],
-        sun: e[1],
-    };
+    let light = Lighting::from_env(&e);
     if grid {
         let r = Renderer {
             scene: &scene,
@@ -106,7 +103,7 @@ pub fn run(
         for a in GRID_AMBIENT {
             for s in GRID_SUN {
                 let e = [a, s];
-                shots.push(r.render(&pose, &Lighting { ambient: a, sun: s }, noise_seed(&x, &e)));
+                shots.push(r.render(&pose, &Lighting::from_env(&e), noise_seed(&x, &e)));
             }
         }
         let m = montage(&shots, GRID_SUN.len(), 3).context("montage")?;

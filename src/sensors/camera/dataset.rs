@@ -70,10 +70,7 @@ pub fn sample_at(state: [f64; 5], env: [f64; 2], shift: (f64, f64)) -> Option<Sa
     let camera = PinholeCamera::default();
     let scene = Scene::default();
     let pose = camera_pose(&state);
-    let light = Lighting {
-        ambient: env[0],
-        sun: env[1],
-    };
+    let light = Lighting::from_env(&env);
     let projected: Vec<Option<Point2<f64>>> = keypoints()
         .iter()
         .map(|k| camera.project(&pose, &k.position))
