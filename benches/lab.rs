@@ -1,6 +1,7 @@
 //! The DroneRace perception: one camera view, one particle view, and one
 //! filter step (predict + render and weigh every particle in parallel +
-//! resample) at the default 64 particles.
+//! resample) at the default 64 particles and at the count
+//! `scenarios/droneracing.json` configures (32).
 
 use std::sync::Arc;
 
@@ -31,16 +32,30 @@ fn bench(c: &mut Criterion) {
         up: 0.0,
         yaw_rate: 0.0,
     };
-    let mut filter = ParticleFilter::new(model.clone(), pose, 1);
-    c.bench_function(
-        &format!("filter step ({} particles)", model.options.particles),
-        |b| {
+    let mut counts = vec![model.options.particles];
+    counts.extend(configured_particles().filter(|n| !counts.contains(n)));
+    for particles in counts {
+        let options = FilterOptions {
+            particles,
+            ..FilterOptions::default()
+        };
+        let model = Arc::new(default_model(LabScene::new(&Course::lab()), options));
+        let mut filter = ParticleFilter::new(model.clone(), pose, 1);
+        c.bench_function(&format!("filter step ({particles} particles)"), |b| {
             b.iter(|| {
                 filter.predict(&motion, 0.05);
                 filter.correct(&image)
             })
-        },
-    );
+        });
+    }
+}
+
+/// The particle count of the DroneRace scenario's lab camera.
+fn configured_particles() -> Option<usize> {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/droneracing.json");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
+    let n = v["agents"][0]["observer"]["params"]["particles"].as_u64()?;
+    Some(n as usize)
 }
 
 criterion_group! {

@@ -231,27 +231,33 @@ fn a_requirement_the_nominal_system_misses_gives_a_counterexample() {
     assert_eq!(val.inside.iter().filter(|r| !r.run.satisfied).count(), 5);
 }
 
-#[test]
-fn autoland_with_the_camera_in_a_reduced_configuration() {
-    // The main job's scenario with 1,500 camera samples instead of 34,539:
-    // the analysis runs end to end on the real pipeline, every proved
-    // partition is proved by the final contract, and Ẽ keeps the nominal cell.
-    let l = load("autoland.json");
+/// DaRePC on a case study's scenario with `samples` observer samples and
+/// `validation` fresh ones, bisecting at most `depth` times; checks what
+/// every reduced run must show and returns the result.
+fn reduced(
+    name: &str,
+    samples: usize,
+    validation: usize,
+    depth: usize,
+) -> versa::analysis::darepc::DarepcResult {
+    let l = load(name);
     let p = l.perception.as_ref().unwrap();
     let setup = p.setup.as_ref().unwrap();
     let data = p
-        .draw(&l.scenario, &p.environment, 1500, setup.seed, &|_| {})
+        .draw(&l.scenario, &p.environment, samples, setup.seed, &|_| {})
         .unwrap();
+    assert_eq!(data.len(), samples);
     let mut opts = l.darepc.clone();
-    opts.validation = 100;
-    opts.max_refinements = 3;
+    opts.validation = validation;
+    opts.max_refinements = depth;
     let res = darepc(&l.scenario, p, &data, &opts, &Hooks::quiet()).unwrap();
     assert_ne!(
         res.verdict,
         Verdict::Unsafe,
-        "X01 is not refuted: {:#?}",
+        "X0 is refuted: {:#?}",
         res.steps
     );
+    // Ẽ keeps the nominal cell, and the contract is calibrated to pr + ε′.
     assert!(res
         .environment
         .cells
@@ -259,5 +265,29 @@ fn autoland_with_the_camera_in_a_reduced_configuration() {
         .any(|c| c.nominal && c.removed_at.is_none()));
     assert!(res.training.joint >= res.contract.pr + res.contract.epsilon - 1e-12);
     assert_tiles(&res.partitions, &l.scenario.init_boxes());
-    assert_eq!(res.validation.samples, 100);
+    assert_eq!(res.validation.samples, validation);
+    res
+}
+
+#[test]
+fn autoland_with_the_camera_in_a_reduced_configuration() {
+    // The main job's scenario with 1,500 camera samples instead of 34,539:
+    // the analysis runs end to end on the real pipeline.
+    let res = reduced("autoland.json", 1500, 100, 3);
+    assert_eq!(res.validation.runs, None, "camera samples are independent");
+}
+
+#[test]
+fn droneracing_with_the_particle_filter_in_a_reduced_configuration() {
+    // The DroneRace analysis on 400 closed-loop samples (10 runs with the
+    // filter in the loop) instead of 5,757: it runs end to end on the real
+    // filter and bounds fresh data over runs, not samples. At most 40
+    // observations come from one run, so the 80 fresh ones span two or more.
+    let res = reduced("droneracing.json", 400, 80, 1);
+    assert!(
+        res.validation.runs.is_some_and(|r| r >= 2),
+        "{:?}",
+        res.validation
+    );
+    assert!(res.validation.basis().contains("runs"));
 }

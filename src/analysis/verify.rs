@@ -164,8 +164,14 @@ fn analyse(
             simulations,
         });
     }
+    let failed = tree.nodes.iter().find_map(|n| match &n.end {
+        crate::hybrid::NodeEnd::Failed { reason, .. } => Some(reason.clone()),
+        _ => None,
+    });
     let reason = if let Some(why) = &tree.incomplete {
         format!("the reach tree is incomplete: {why}")
+    } else if let Some(why) = failed {
+        format!("the reach failed {why}")
     } else if tree
         .nodes
         .iter()

@@ -145,7 +145,7 @@ impl Contract {
             .names()
             .iter()
             .zip(self.environment.intervals())
-            .map(|(n, i)| format!("{n} in [{}, {}]", i.lo, i.hi))
+            .map(|(n, i)| format!("{n} in [{}, {}]", readable(i.lo), readable(i.hi)))
             .collect();
         match &self.cells {
             None => parts.join(", "),
@@ -264,4 +264,15 @@ fn run_conformance(dims: &[DimContract], data: &Dataset) -> Vec<f64> {
     runs.iter()
         .map(|&(_, ok, all)| ok as f64 / all as f64)
         .collect()
+}
+
+/// A bound for reading: grid edges like `-1 + 4 · 0.2` print as `-0.2`, not
+/// `-0.19999999999999996` (rounded to nine decimals, never `-0`).
+fn readable(v: f64) -> f64 {
+    let r = (v * 1e9).round() / 1e9;
+    if r == 0.0 {
+        0.0
+    } else {
+        r
+    }
 }

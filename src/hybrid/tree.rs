@@ -66,6 +66,21 @@ pub enum NodeEnd {
         /// When.
         t: f64,
     },
+    /// The reach could not go on past `t` (e.g. a reachable box left the
+    /// sensor's domain) before every trajectory had switched.
+    Failed {
+        /// When.
+        t: f64,
+        /// Why.
+        reason: String,
+    },
+}
+
+impl NodeEnd {
+    /// Whether the node's tubes stop before the horizon with no switch.
+    pub fn is_incomplete(&self) -> bool {
+        matches!(self, NodeEnd::Diverged { .. } | NodeEnd::Failed { .. })
+    }
 }
 
 /// The transition that created a node.
@@ -142,12 +157,7 @@ impl ReachTree {
             }
             acc = acc.and(n.check);
         }
-        if self.incomplete.is_some()
-            || self
-                .nodes
-                .iter()
-                .any(|n| matches!(n.end, NodeEnd::Diverged { .. }))
-        {
+        if self.incomplete.is_some() || self.nodes.iter().any(|n| n.end.is_incomplete()) {
             acc = acc.and(Truth::Unknown);
         }
         acc
@@ -171,8 +181,14 @@ struct Pending {
     transition: Option<TransitionInfo>,
     /// Tubes carried over from the parent for agents that did not switch
     /// (their dynamics and control clock do not depend on the others).
-    inherited: Vec<Option<(Tube, usize)>>,
+    /// With its sample count, and why the reach failed if it ended early
+    /// ([`NodeEnd::Failed`]).
+    inherited: Vec<Option<Inherited>>,
 }
+
+/// A tube carried over to a child: the tube, its sample count, and why the
+/// reach failed if it ended early.
+type Inherited = (Tube, usize, Option<String>);
 
 /// Build the reach tree of `scn` from the initial boxes `init` (one per agent).
 ///
@@ -225,9 +241,41 @@ pub fn reach_tree(
         let node_seed = mix(seed, id as u64);
         let mut tubes = Vec::with_capacity(n_agents);
         let mut samples = Vec::with_capacity(n_agents);
-        let mut diverged: Option<usize> = None;
+        // Where each tube that ends before the horizon (not at a guard) ends,
+        // and why if the reach failed there (none: a simulation diverged).
+        let mut short: Vec<(usize, Option<String>)> = Vec::new();
+        let mut failures: Vec<Option<String>> = Vec::with_capacity(n_agents);
+        let mut stopped: Option<usize> = None;
+        let active: Vec<(usize, usize)> = (0..n_agents)
+            .flat_map(|a| {
+                scn.transitions(a)
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, tr)| tr.from == p.modes[a])
+                    .map(move |(j, _)| (a, j))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        // A lone agent's set-valued tube may stop once a guard holds on a
+        // whole box (the node is cut there); not with smearing, which widens
+        // boxes after the fact.
+        let guard_holds = |t: Interval, x: &[Interval]| -> bool {
+            let mut s = vec![Interval::point(0.0); lay.len()];
+            s[0] = t;
+            let off = lay.offset(0);
+            s[off..off + x.len()].copy_from_slice(x);
+            active
+                .iter()
+                .any(|&(a, j)| scn.transitions(a)[j].guard.truth(&s) == Truth::True)
+        };
+        let never = |_: Interval, _: &[Interval]| false;
+        let until: &crate::reach::BoxPredicate<'_> = if n_agents == 1 && p.window == 0 {
+            &guard_holds
+        } else {
+            &never
+        };
         for (a, inherited) in p.inherited.into_iter().enumerate() {
-            let (tube, n) = match inherited {
+            let (tube, n, failure) = match inherited {
                 Some(t) => t,
                 None => {
                     let spec = &scn.agents[a];
@@ -239,25 +287,32 @@ pub fn reach_tree(
                         period_steps: scn.period_steps(a),
                         opts,
                     }
-                    .reach(
+                    .reach_until(
                         p.modes[a],
                         &p.init[a],
                         p.k0,
                         steps,
                         mix(node_seed, a as u64),
+                        until,
                     )?;
                     tree.tubes += 1;
                     tree.simulations += r.simulations;
+                    if r.stopped {
+                        stopped = Some(p.k0 + r.tube.len());
+                    }
                     let mut tube = r.tube;
                     tube.smear(p.window);
-                    (tube, r.samples)
+                    (tube, r.samples, r.failed)
                 }
             };
-            if tube.len() < steps - p.k0 {
-                let k = p.k0 + tube.len();
-                diverged = Some(diverged.map_or(k, |d: usize| d.min(k)));
+            let end = p.k0 + tube.len();
+            if end < steps && stopped != Some(end) {
+                short.push((end, failure.clone()));
             }
-            tree.samples = tree.samples.min(n);
+            failures.push(failure);
+            if !tube.is_empty() {
+                tree.samples = tree.samples.min(n);
+            }
             samples.push(n);
             tubes.push(tube);
         }
@@ -274,16 +329,6 @@ pub fn reach_tree(
         };
         // Guard truth per (agent, transition) and box, up to the first box
         // on which some guard is true (every trajectory has switched by then).
-        let active: Vec<(usize, usize)> = (0..n_agents)
-            .flat_map(|a| {
-                scn.transitions(a)
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, tr)| tr.from == p.modes[a])
-                    .map(move |(j, _)| (a, j))
-                    .collect::<Vec<_>>()
-            })
-            .collect();
         let mut truth: Vec<Vec<Truth>> = vec![Vec::new(); active.len()];
         let mut joints: Vec<Vec<Interval>> = Vec::with_capacity(len);
         let mut cut = None;
@@ -320,12 +365,21 @@ pub fn reach_tree(
         if violation_time.is_some() {
             check = Truth::False;
         }
-        let end = match (cut, diverged) {
-            (Some(c), _) => NodeEnd::Switched { t: joints[c][0].hi },
-            (None, Some(k)) => NodeEnd::Diverged {
+        let first_short = short.into_iter().min_by_key(|(k, _)| *k);
+        let end = match (cut, first_short, stopped) {
+            (Some(c), ..) => NodeEnd::Switched { t: joints[c][0].hi },
+            (None, Some((k, None)), _) => NodeEnd::Diverged {
                 t: k as f64 * scn.dt,
             },
-            (None, None) => NodeEnd::Horizon,
+            (None, Some((k, Some(reason))), _) => NodeEnd::Failed {
+                t: k as f64 * scn.dt,
+                reason,
+            },
+            (None, None, Some(k)) => NodeEnd::Failed {
+                t: k as f64 * scn.dt,
+                reason: "at a guard that no box satisfies (the tube was stopped there)".into(),
+            },
+            (None, None, None) => NodeEnd::Horizon,
         };
         // Children: runs of consecutive hit boxes, in chunks of at most `max_window`.
         let w = scn.limits.max_window.max(1);
@@ -422,7 +476,11 @@ pub fn reach_tree(
                             .map(|(&l, &h)| Interval::raw(l, h))
                             .collect();
                         child_init.push(p.init[b].with_intervals(ivs).expect("same dimension"));
-                        inherited.push(Some((tubes[b].suffix(ks), samples[b])));
+                        inherited.push(Some((
+                            tubes[b].suffix(ks),
+                            samples[b],
+                            failures[b].clone(),
+                        )));
                     }
                 }
                 let mut modes = p.modes.clone();

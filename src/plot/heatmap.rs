@@ -156,6 +156,8 @@ pub(crate) fn draw_grid(g: &Grid) -> Result<String, PlotError> {
             .disable_mesh()
             .x_desc(g.names[0])
             .y_desc(g.names[1])
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .label_style((FONT, 15.0))
             .axis_desc_style((FONT, 17.0))
             .draw()
@@ -266,6 +268,18 @@ pub(crate) fn draw_grid(g: &Grid) -> Result<String, PlotError> {
         root.present().map_err(err).map_err(PlotError::Draw)?;
     }
     Ok(svg)
+}
+
+/// An axis tick with no more digits than the grid needs and no "-0".
+fn tick(v: &f64) -> String {
+    let r = (v * 1e6).round() / 1e6;
+    let r = if r == 0.0 { 0.0 } else { r };
+    let s = format!("{r}");
+    if s.contains('.') || s.contains('e') {
+        s
+    } else {
+        format!("{s}.0")
+    }
 }
 
 /// A number in three significant digits.

@@ -10,21 +10,35 @@
 //! * With an exact sensor (e.g. ideal) the loop is a deterministic function of
 //!   the initial state, and DryVR is applied to whole closed-loop
 //!   simulations over the node's horizon.
-//! * With a set-valued sensor the engine reaches over the augmented box for
-//!   one control period, takes the box reached at the period's end, and
+//! * With a set-valued sensor the engine reaches one segment at a time over
+//!   an augmented box, takes the box reached at the segment's end, and
 //!   repeats. The observation is taken in error form, `y = ĥ(x) + e` with
-//!   `e ∈ E` ([`Sensor::error_set`]), so the augmented box is `X × E`: every
-//!   observation of every state in `X` is some `ĥ(x) + e`, and unlike a
-//!   product `X × Y` the observation stays tied to the state it observes
-//!   (for a stabilising controller `X × Y` diverges even with zero noise).
-//!   A segment spans `segment_periods` control periods with one error vector
-//!   per period (`X × E^m`), so the set is re-boxed only once per segment:
+//!   `e ∈ E` ([`Sensor::error_set`]): every observation of every state in
+//!   `X` is some `ĥ(x) + e`, and unlike a product `X × Y` the observation
+//!   stays tied to the state it observes (for a stabilising controller
+//!   `X × Y` diverges even with zero noise). A segment spans
+//!   `segment_periods` control periods with one error vector per period
+//!   (`X × E_0 × … × E_{m−1}`), so the set is re-boxed only once per segment:
 //!   re-boxing every period multiplies the box by the absolute value of the
 //!   one-step map, whose spectral radius can exceed 1 for a stable loop (the
-//!   AutoLand lateral loop grows 6 % per 0.1 s step that way). `E` must hold
-//!   at every instant of the segment, so it is taken over the hull of the
-//!   segment's tube and the segment recomputed until it stops growing
-//!   (falling back to a single period, where `E(X)` at the start is exact).
+//!   AutoLand lateral loop grows 6 % per 0.1 s step that way). Each control
+//!   instant `j` has its own error box `E_j`, which must hold for every state
+//!   the tube allows at that instant: the first is `E(X)` at the start,
+//!   exactly; the others are guessed along the centre's simulation, checked
+//!   against the tube's box at their instant, grown and the segment
+//!   recomputed until each holds. The state at instant `j` depends only on
+//!   the errors before it, so by induction every run whose errors lie in the
+//!   sensor's sets stays in the tube. Without a fixed point, or when a box
+//!   leaves the sensor's domain, the segment is halved (down to one period,
+//!   where `E(X)` is exact). Per-instant boxes follow the path: one box over
+//!   the hull of a long segment would take the worst error of states metres
+//!   apart.
+//! * [`ModeReacher::reach_until`] stops a set-valued reach after the segment
+//!   in which a predicate holds on a box (the reach tree passes "a guard
+//!   holds": the node is cut there). A sensor failing on a reachable box
+//!   ([`SensorError::Failed`], e.g. outside a contract's region) ends the
+//!   tube there with the reason ([`ModeReach::failed`]); a sensor with no
+//!   set semantics is an error.
 
 use rayon::prelude::*;
 
@@ -32,7 +46,7 @@ use super::dryvr::{self, DryvrOptions, SamplePlan};
 use super::{Integrator, ReachError, Stepper, Tube};
 use crate::agents::Agent;
 use crate::geom::{rng_for, BoxN, Interval, Rng};
-use crate::sensors::Sensor;
+use crate::sensors::{Sensor, SensorError};
 
 /// Computes tubes and simulations for one agent in one mode.
 pub struct ModeReacher<'a> {
@@ -63,7 +77,15 @@ pub struct ModeReach {
     pub diverged_at: Option<usize>,
     /// Simulations run (over all control periods).
     pub simulations: usize,
+    /// Why the tube ends before `k_end` although no simulation diverged
+    /// (the sensor is undefined on a reachable box), if it does.
+    pub failed: Option<String>,
+    /// The tube ends early because `until` held on one of its boxes.
+    pub stopped: bool,
 }
+
+/// A predicate on one tube box (its time span and state box).
+pub type BoxPredicate<'p> = dyn Fn(Interval, &[Interval]) -> bool + 'p;
 
 impl ModeReacher<'_> {
     fn is_control_step(&self, k: usize, k0: usize) -> bool {
@@ -105,7 +127,8 @@ impl ModeReacher<'_> {
 
     /// Simulate from `x0` over `k0..=k1` in `mode` with one observation
     /// error per control instant of the segment: at the `j`-th control instant
-    /// the controller sees `ĥ(x) + errors[j]`. Rows are `[x, errors...]`.
+    /// the controller sees `ĥ(x) + errors[j]`. Rows are the state alone (the
+    /// errors are the sample's start, not carried along).
     fn simulate_errors(
         &self,
         mode: usize,
@@ -116,15 +139,13 @@ impl ModeReacher<'_> {
         seg_start: usize,
     ) -> Vec<f64> {
         let n = x0.len();
-        let row = n + errors.len();
-        let mut out = Vec::with_capacity((k1 - k0 + 1) * row);
+        let mut out = Vec::with_capacity((k1 - k0 + 1) * n);
         let mut x = x0.to_vec();
         let mut u = vec![0.0; self.agent.input_dim()];
         let mut y = vec![0.0; n];
         let mut st = Stepper::new(self.agent, self.integrator);
         let mut instant = 0;
         out.extend_from_slice(&x);
-        out.extend_from_slice(errors);
         for k in k0..k1 {
             let t = k as f64 * self.dt;
             if self.is_control_step(k, seg_start) && (instant + 1) * n <= errors.len() {
@@ -138,7 +159,6 @@ impl ModeReacher<'_> {
             }
             st.advance(mode, t, self.dt, &mut x, &u);
             out.extend_from_slice(&x);
-            out.extend_from_slice(errors);
         }
         out
     }
@@ -152,11 +172,26 @@ impl ModeReacher<'_> {
         k_end: usize,
         seed: u64,
     ) -> Result<ModeReach, ReachError> {
+        self.reach_until(mode, init, k0, k_end, seed, &|_, _| false)
+    }
+
+    /// As [`reach`](Self::reach), but a set-valued reach may stop after the
+    /// segment in which `until` first holds on a box (e.g. a guard every
+    /// trajectory has taken by then): what follows would not be used.
+    pub fn reach_until(
+        &self,
+        mode: usize,
+        init: &BoxN,
+        k0: usize,
+        k_end: usize,
+        seed: u64,
+        until: &BoxPredicate<'_>,
+    ) -> Result<ModeReach, ReachError> {
         let exact = self.sensor.is_exact() || self.agent.input_dim() == 0;
         if exact {
             self.reach_exact(mode, init, k0, k_end, seed)
         } else {
-            self.reach_set_valued(mode, init, k0, k_end, seed)
+            self.reach_set_valued(mode, init, k0, k_end, seed, until)
         }
     }
 
@@ -180,13 +215,15 @@ impl ModeReacher<'_> {
                 self.simulate(mode, p, k0, k_end, &mut r)
             })
             .collect();
-        let (tube, diverged_at, _) = fit(&traces, &plan, init, n, n, k0, self.dt, self.opts);
+        let (tube, diverged_at, _) = fit(&traces, &plan, init, n, k0, self.dt, self.opts);
         Ok(ModeReach {
             tube,
             samples: plan.points.len(),
             random_samples: self.opts.random_count(),
             diverged_at,
             simulations: plan.points.len(),
+            failed: None,
+            stopped: false,
         })
     }
 
@@ -197,6 +234,7 @@ impl ModeReacher<'_> {
         k0: usize,
         k_end: usize,
         seed: u64,
+        until: &BoxPredicate<'_>,
     ) -> Result<ModeReach, ReachError> {
         let n = init.dim();
         let mut tube = Tube::empty(k0, self.dt, n);
@@ -205,33 +243,33 @@ impl ModeReacher<'_> {
         let mut samples = usize::MAX;
         let mut segment = 0u64;
         let mut simulations = 0;
-        let stop = |tube: Tube, samples: usize, diverged_at, simulations| ModeReach {
-            tube,
-            samples: if samples == usize::MAX { 0 } else { samples },
-            random_samples: self.opts.random_count(),
-            diverged_at,
-            simulations,
-        };
+        let stop =
+            |tube: Tube, samples: usize, diverged_at, simulations, failed, stopped| ModeReach {
+                tube,
+                samples: if samples == usize::MAX { 0 } else { samples },
+                random_samples: self.opts.random_count(),
+                diverged_at,
+                simulations,
+                failed,
+                stopped,
+            };
         while ka < k_end {
-            // The segment spans up to `segment_periods` control instants.
-            let mut instants = vec![ka];
-            let mut kb = ka + 1;
-            while kb < k_end {
-                if self.is_control_step(kb, k0) {
-                    if instants.len() == self.opts.segment_periods.max(1) {
-                        break;
-                    }
-                    instants.push(kb);
-                }
-                kb += 1;
-            }
+            let (instants, kb) = self.segment_instants(ka, k0, k_end);
             let seg_seed = crate::geom::mix(seed, segment);
-            let t_a = ka as f64 * self.dt;
-            // The error box must hold at every instant: take it over the hull of
-            // the segment's tube and repeat until it no longer grows.
-            let mut e_box = self.sensor.error_set(t_a, &x_box)?;
             let mut m = instants.len();
+            // A sensor that fails on a reachable box ends the tube there; one
+            // that cannot be used on sets at all is an error.
+            let mut e_boxes = match self.guess_errors(mode, &x_box, &instants, ka, k0) {
+                Ok(e) => e,
+                Err(e @ SensorError::Failed { .. }) => {
+                    let why = format!("at t = {:.2}: {e}", ka as f64 * self.dt);
+                    return Ok(stop(tube, samples, None, simulations, Some(why), false));
+                }
+                Err(e) => return Err(e.into()),
+            };
             let mut attempt = 0;
+            // Rounds without a fixed point at the current length.
+            let mut rounds = 0;
             let fitted = loop {
                 let seg_end = if m == instants.len() { kb } else { instants[m] };
                 let names: Vec<String> =
@@ -245,7 +283,7 @@ impl ModeReacher<'_> {
                 let ivs: Vec<Interval> = x_box
                     .iter()
                     .copied()
-                    .chain((0..m).flat_map(|_| e_box.iter().copied()))
+                    .chain(e_boxes[..m].iter().flatten().copied())
                     .collect();
                 let aug = BoxN::new(names, ivs)
                     .map_err(|e| ReachError::Invalid(format!("observation error box: {e}")))?;
@@ -256,50 +294,64 @@ impl ModeReacher<'_> {
                     .par_iter()
                     .map(|p| self.simulate_errors(mode, &p[..n], &p[n..], ka, seg_end, k0))
                     .collect();
-                let width = n * (1 + m);
-                let fit_out = fit(&traces, &plan, &aug, width, n, ka, self.dt, self.opts);
-                let (seg, _, _) = &fit_out;
-                if m == 1 || seg.is_empty() {
+                let fit_out = fit(&traces, &plan, &aug, n, ka, self.dt, self.opts);
+                let seg = &fit_out.0;
+                // One period needs no check; a diverged segment ends the tube.
+                if m == 1 || seg.is_empty() || fit_out.1.is_some() {
                     break (fit_out, plan.points.len(), seg_end);
                 }
-                let (lo, hi) = seg.hull_range(0, seg.len() - 1);
-                let hull: Vec<Interval> = lo
-                    .iter()
-                    .zip(&hi)
-                    .map(|(&l, &h)| Interval::raw(l, h))
+                // The error each instant needs, from the tube's box at that instant.
+                let need: Result<Vec<Vec<Interval>>, SensorError> = (1..m)
+                    .map(|j| {
+                        let i = (instants[j] - ka).min(seg.len() - 1);
+                        let t = instants[j] as f64 * self.dt;
+                        self.sensor.error_set(t, &seg.intervals(i))
+                    })
                     .collect();
-                let e_hull = self.sensor.error_set(t_a, &hull)?;
-                if e_hull
+                let need = match need {
+                    Ok(need) => need,
+                    Err(SensorError::Failed { .. }) => {
+                        // Some instant's box leaves where the sensor is
+                        // defined: a shorter segment re-boxes sooner.
+                        m = (m / 2).max(1);
+                        attempt += 1;
+                        rounds = 0;
+                        continue;
+                    }
+                    Err(e) => return Err(e.into()),
+                };
+                if need
                     .iter()
-                    .zip(&e_box)
-                    .all(|(a, b)| b.contains_interval(a))
+                    .zip(&e_boxes[1..m])
+                    .all(|(a, b)| a.iter().zip(b).all(|(a, b)| b.contains_interval(a)))
                 {
                     break (fit_out, plan.points.len(), seg_end);
                 }
                 attempt += 1;
-                if attempt >= 4 {
-                    // No fixed point: fall back to one control period, where
-                    // the error box at the start instant is exact.
-                    m = 1;
-                    e_box = self.sensor.error_set(t_a, &x_box)?;
-                } else {
-                    // Grow past the new hull by a tenth of its width, so that a
-                    // slightly larger tube next time still fits: error sets that
-                    // depend on the state (a contract's radius) converge in one
-                    // or two rounds instead of creeping.
-                    e_box = e_box
-                        .iter()
-                        .zip(&e_hull)
-                        .map(|(a, b)| {
-                            let h = a.hull(b);
-                            let w = 0.05 * h.width();
-                            Interval::raw(h.lo - w, h.hi + w)
-                        })
-                        .collect();
+                rounds += 1;
+                if rounds == 4 {
+                    // No fixed point at this length: halve the segment.
+                    m = (m / 2).max(1);
+                    rounds = 0;
+                }
+                // Grow past what was needed by a tenth of its width, so that a
+                // slightly larger tube next time still fits: error sets that
+                // depend on the state (a contract's radius) converge in one or
+                // two rounds instead of creeping.
+                for (e, need) in e_boxes[1..].iter_mut().zip(&need) {
+                    for (a, b) in e.iter_mut().zip(need) {
+                        let h = a.hull(b);
+                        let w = 0.05 * h.width();
+                        *a = Interval::raw(h.lo - w, h.hi + w);
+                    }
                 }
             };
             let ((seg, diverged, end), used, seg_end) = fitted;
             samples = samples.min(used);
+            let held = (0..seg.len()).any(|i| {
+                let (t0, t1) = seg.time(i);
+                until(Interval::raw(t0, t1), &seg.intervals(i))
+            });
             tube.extend(&seg);
             let (Some((lo, hi)), None) = (end, diverged) else {
                 return Ok(stop(
@@ -307,46 +359,106 @@ impl ModeReacher<'_> {
                     samples,
                     Some(diverged.unwrap_or(ka)),
                     simulations,
+                    None,
+                    false,
                 ));
             };
+            if held && seg_end < k_end {
+                return Ok(stop(tube, samples, None, simulations, None, true));
+            }
             x_box = (0..n).map(|j| Interval::raw(lo[j], hi[j])).collect();
             ka = seg_end;
             segment += 1;
         }
-        Ok(stop(tube, samples, None, simulations))
+        Ok(stop(tube, samples, None, simulations, None, false))
+    }
+
+    /// The control instants of the segment from `ka` (up to
+    /// `segment_periods`), and the grid index where the segment ends.
+    fn segment_instants(&self, ka: usize, k0: usize, k_end: usize) -> (Vec<usize>, usize) {
+        let mut instants = vec![ka];
+        let mut kb = ka + 1;
+        while kb < k_end {
+            if self.is_control_step(kb, k0) {
+                if instants.len() == self.opts.segment_periods.max(1) {
+                    break;
+                }
+                instants.push(kb);
+            }
+            kb += 1;
+        }
+        (instants, kb)
+    }
+
+    /// A first guess at the error box of each control instant: the sensor's
+    /// error set over `x_box` moved along the simulation of its centre with
+    /// no observation error. The first instant's is exact (the state is in
+    /// `x_box` then); the others are checked against the tube and grown.
+    fn guess_errors(
+        &self,
+        mode: usize,
+        x_box: &[Interval],
+        instants: &[usize],
+        ka: usize,
+        k0: usize,
+    ) -> Result<Vec<Vec<Interval>>, SensorError> {
+        let n = x_box.len();
+        let first = self.sensor.error_set(ka as f64 * self.dt, x_box)?;
+        let centre: Vec<f64> = x_box.iter().map(|iv| iv.mid()).collect();
+        let zeros = vec![0.0; instants.len() * n];
+        let last = *instants.last().unwrap_or(&ka);
+        let trace = self.simulate_errors(mode, &centre, &zeros, ka, last, k0);
+        let row = n;
+        let mut out = vec![first];
+        for &k in &instants[1..] {
+            let at = &trace[(k - ka) * row..(k - ka) * row + n];
+            let moved: Vec<Interval> = x_box
+                .iter()
+                .zip(&centre)
+                .zip(at)
+                .map(|((iv, c), a)| Interval::raw(iv.lo - c + a, iv.hi - c + a))
+                .collect();
+            // Where the moved box leaves the sensor's domain, the previous
+            // guess stands; the check against the tube decides.
+            let guess = match self.sensor.error_set(k as f64 * self.dt, &moved) {
+                Ok(e) => e,
+                Err(SensorError::Failed { .. }) => out[out.len() - 1].clone(),
+                Err(e) => return Err(e),
+            };
+            out.push(guess);
+        }
+        Ok(out)
     }
 }
 
 /// A box as its lower and upper corners.
 type Corners = (Vec<f64>, Vec<f64>);
 
-/// Fit a tube to sampled traces of dimension `n_full`, keeping the first
-/// `n_keep` dimensions; traces are cut before the first non-finite value.
-/// Also returns the grid index of divergence and, without divergence, the box
-/// reached at the last instant (all `n_full` dimensions).
-#[allow(clippy::too_many_arguments)]
+/// Fit a tube to sampled traces of `n` state values per step (the plan's
+/// points may have more dimensions: observation errors); traces are cut
+/// before the first non-finite value. Also returns the grid index of
+/// divergence and, without divergence, the box reached at the last instant.
 fn fit(
     traces: &[Vec<f64>],
     plan: &SamplePlan,
     init: &BoxN,
-    n_full: usize,
-    n_keep: usize,
+    n: usize,
     k0: usize,
     dt: f64,
     opts: &DryvrOptions,
 ) -> (Tube, Option<usize>, Option<Corners>) {
-    let steps = traces[0].len() / n_full;
+    let steps = traces[0].len() / n;
     let finite_steps = traces
         .iter()
         .map(|tr| {
-            tr.chunks(n_full)
+            tr.chunks(n)
                 .position(|s| s.iter().any(|v| !v.is_finite()))
                 .unwrap_or(steps)
         })
         .min()
         .unwrap_or(steps);
     let diverged = (finite_steps < steps).then_some(k0 + finite_steps);
-    let mut tube = Tube::empty(k0, dt, n_keep);
+    let mut tube = Tube::empty(k0, dt, n);
     if finite_steps < 2 {
         return (tube, diverged, None);
     }
@@ -354,20 +466,19 @@ fn fit(
     let used: &[Vec<f64>] = if finite_steps < steps {
         cut = traces
             .iter()
-            .map(|t| t[..finite_steps * n_full].to_vec())
+            .map(|t| t[..finite_steps * n].to_vec())
             .collect();
         &cut
     } else {
         traces
     };
-    let df = dryvr::bloat(used, n_full, n_keep, &init.radius(), &plan.axis_pairs, opts);
-    let (lo, hi) = dryvr::boxes(used, &df, n_full, n_keep);
+    let starts: Vec<&[f64]> = plan.points.iter().map(Vec::as_slice).collect();
+    let df = dryvr::bloat_from(used, n, n, &starts, &init.radius(), &plan.axis_pairs, opts);
+    let (lo, hi) = dryvr::boxes(used, &df, n, n);
     for k in 0..finite_steps - 1 {
-        let a = k * n_keep;
-        tube.push(&lo[a..a + n_keep], &hi[a..a + n_keep]);
+        let a = k * n;
+        tube.push(&lo[a..a + n], &hi[a..a + n]);
     }
-    let end = diverged
-        .is_none()
-        .then(|| dryvr::end_box(used, &df, n_full, n_keep));
+    let end = diverged.is_none().then(|| dryvr::end_box(used, &df, n, n));
     (tube, diverged, end)
 }

@@ -213,6 +213,23 @@ pub fn bloat(
     axis_pairs: &[(usize, usize, usize)],
     opts: &DryvrOptions,
 ) -> Vec<f64> {
+    let starts: Vec<&[f64]> = traces.iter().map(|t| &t[..n]).collect();
+    bloat_from(traces, n, n_out, &starts, radii, axis_pairs, opts)
+}
+
+/// As [`bloat`], with each trace's initial point given apart (`starts`,
+/// one value per entry of `radii`) rather than read from its first row: for
+/// sampled dimensions that are constant along a trace (observation errors),
+/// which the traces then need not carry.
+pub fn bloat_from(
+    traces: &[Vec<f64>],
+    n: usize,
+    n_out: usize,
+    starts: &[&[f64]],
+    radii: &[f64],
+    axis_pairs: &[(usize, usize, usize)],
+    opts: &DryvrOptions,
+) -> Vec<f64> {
     let steps = traces[0].len() / n;
     let rho: Vec<f64> = radii
         .iter()
@@ -235,8 +252,11 @@ pub fn bloat(
                 continue;
             }
             let (ta, tb) = (&traces[a], &traces[b]);
-            let cheb = (0..n)
-                .map(|i| (ta[i] - tb[i]).abs() / rho[i])
+            let cheb = starts[a]
+                .iter()
+                .zip(starts[b])
+                .zip(&rho)
+                .map(|((xa, xb), r)| (xa - xb).abs() / r)
                 .fold(0.0, f64::max)
                 + DIST_EPS;
             let inv = 1.0 / cheb;

@@ -8,7 +8,7 @@ pub mod integrate;
 pub mod requirement;
 mod tube;
 
-pub use closed_loop::{ModeReach, ModeReacher};
+pub use closed_loop::{BoxPredicate, ModeReach, ModeReacher};
 pub use dryvr::{Bloat, DryvrOptions};
 pub use guarantee::Guarantee;
 pub use integrate::{Integrator, Stepper};
