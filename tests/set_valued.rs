@@ -140,9 +140,10 @@ fn scenario(turn: bool) -> Result<Scenario, Box<dyn Error>> {
 }
 
 #[test]
-fn a_set_valued_tube_stops_where_every_trajectory_has_switched() -> Result<(), Box<dyn Error>> {
-    // Mode `out` alone would leave the sensor's domain by t ≈ 6.5 s; the
-    // tube must stop after the guard, so the domain is never left.
+fn a_guard_before_the_sensors_edge_makes_the_domain_irrelevant() -> Result<(), Box<dyn Error>> {
+    // Mode `out` alone would leave the sensor's domain near t = 5 s; every
+    // trajectory switches before, so the node ends `switched` and the verdict
+    // is safe (that the tube stops at the guard is tested below).
     let scn = scenario(true)?;
     let res = verify(&scn, &VerifyOptions::default())?;
     assert_eq!(res.verdict, Verdict::Safe, "{:?}", res.partitions[0].reason);
