@@ -33,8 +33,8 @@ pub use crate::agents::{
 };
 pub use crate::analysis::{falsify, points_in_tubes, simulate, verify};
 pub use crate::analysis::{
-    Counterexample, FalsifyOptions, FalsifyResult, Partition, SimulateOptions, SimulateResult,
-    Verdict, VerifyOptions, VerifyResult,
+    AgentErrors, Counterexample, FalsifyOptions, FalsifyResult, FreshRuns, Partition,
+    SimulateOptions, SimulateResult, Verdict, VerifyOptions, VerifyResult,
 };
 pub use crate::contracts::{Observer, ObserverRun};
 pub use crate::expr::Expr;
@@ -49,4 +49,4 @@ pub use crate::reach::{
 };
 pub use crate::report::Report;
 pub use crate::scenario::{Loaded, Params, Registry};
-pub use crate::sensors::{Ideal, NoisyBox, Sensor, SensorError, SensorRun};
+pub use crate::sensors::{ErrorScript, Ideal, NoisyBox, Scripted, Sensor, SensorError, SensorRun};

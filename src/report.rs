@@ -226,41 +226,7 @@ impl Report {
     /// The report of a `simulate` run.
     pub fn from_simulate(scn: &Scenario, res: SimulateResult, wall_time_s: f64) -> Report {
         let n = res.runs.len();
-        let (verdict, guarantee) = if res.violated > 0 {
-            (
-                Verdict::Unsafe,
-                Guarantee::Sound {
-                    basis: format!(
-                        "{} of {n} simulations violate the requirement",
-                        res.violated
-                    ),
-                },
-            )
-        } else if scn.requirement.is_empty() {
-            (
-                Verdict::Unknown,
-                Guarantee::None {
-                    reason: "the scenario has no requirement".into(),
-                },
-            )
-        } else {
-            (
-                Verdict::Safe,
-                Guarantee::Probabilistic {
-                    method: "monte-carlo".into(),
-                    samples: n,
-                    random_samples: n,
-                    epsilon: Some(3.0 / n.max(1) as f64),
-                    delta: Some(0.05),
-                    tubes: 0,
-                    statement: format!(
-                        "all {n} simulations from uniformly random initial states satisfy the requirement; with 95 % \
-                         confidence at most {:.3} % of initial states (uniform measure) lead to a violation (rule of three)",
-                        300.0 / n.max(1) as f64
-                    ),
-                },
-            )
-        };
+        let (verdict, guarantee) = (res.verdict, res.guarantee.clone());
         let mut r = Report::base(scn, "simulate", verdict, guarantee);
         r.summary = Summary {
             nodes: 0,
@@ -270,37 +236,13 @@ impl Report {
             wall_time_s,
         };
         r.traces = trace_records(&res.runs);
-        r.counterexample = res
-            .runs
-            .iter()
-            .filter(|r| !r.satisfied)
-            .min_by(|a, b| a.robustness.total_cmp(&b.robustness))
-            .map(|run| Counterexample {
-                partition: String::new(),
-                run: run.clone(),
-            });
+        r.counterexample = res.counterexample;
         r
     }
 
     /// The report of a `falsify` run.
     pub fn from_falsify(scn: &Scenario, res: FalsifyResult) -> Report {
-        let (verdict, guarantee) = match &res.counterexample {
-            Some(_) => (
-                Verdict::Unsafe,
-                Guarantee::Sound {
-                    basis: "a concrete closed-loop simulation violates the requirement (numerical integration)".into(),
-                },
-            ),
-            None => (
-                Verdict::Unknown,
-                Guarantee::None {
-                    reason: format!(
-                        "no violation found in {} simulations (best robustness {:.4}); falsification proves nothing",
-                        res.simulations, res.best_robustness
-                    ),
-                },
-            ),
-        };
+        let (verdict, guarantee) = (res.verdict, res.guarantee.clone());
         let mut r = Report::base(scn, "falsify", verdict, guarantee);
         r.summary = Summary {
             simulations: res.simulations,

@@ -110,6 +110,41 @@ fn the_failure_region_is_excluded_and_the_rest_kept() {
         let tree = reach_tree(&with_final, &q.init, &l.darepc.dryvr, 77).unwrap();
         assert_eq!(tree.check(), Truth::True, "partition {}", q.path);
     }
+    // Attack the verdict with perception inside the final contract: from
+    // each partition's centre, every constant sign pattern at 0.999 of the
+    // radius (a bias held over the whole run, at the contract's edge). Each
+    // run satisfies R and stays in the tubes.
+    let obs = versa::sensors::scriptable_dims(
+        with_final.agents[p.agent].sensor.as_ref(),
+        l.scenario.init_boxes()[p.agent].intervals(),
+    );
+    assert!(!obs.is_empty());
+    let n = l.scenario.init_boxes()[p.agent].dim();
+    for q in &res.partitions {
+        let x0: Vec<Vec<f64>> = q.init.iter().map(BoxN::centre).collect();
+        for bits in 0..1u32 << obs.len() {
+            let mut values = vec![0.0; n];
+            for (k, &d) in obs.iter().enumerate() {
+                values[d] = if bits >> k & 1 == 1 { 0.999 } else { -0.999 };
+            }
+            let errors = vec![versa::analysis::AgentErrors {
+                agent: l.scenario.agents[p.agent].id.clone(),
+                script: versa::sensors::ErrorScript {
+                    block: 1,
+                    values: vec![values],
+                },
+            }];
+            let s = versa::analysis::scripted_scenario(&with_final, &errors);
+            let run = versa::hybrid::simulate_run(&s, &x0, 5);
+            assert!(run.satisfied, "partition {}, pattern {bits:b}", q.path);
+            let tree = q.tree.as_ref().unwrap();
+            assert!(
+                versa::analysis::fresh::first_escape(&[tree], &run, l.scenario.dt).is_none(),
+                "partition {}, pattern {bits:b} leaves the tubes",
+                q.path
+            );
+        }
+    }
     let c = &res.contract;
     assert!(res.training.joint >= c.pr + c.epsilon - 1e-12);
     assert!(res.training.lower_bound >= c.pr - 1e-12);
@@ -251,12 +286,26 @@ fn reduced(
     opts.validation = validation;
     opts.max_refinements = depth;
     let res = darepc(&l.scenario, p, &data, &opts, &Hooks::quiet()).unwrap();
-    assert_ne!(
-        res.verdict,
-        Verdict::Unsafe,
-        "X0 is refuted: {:#?}",
-        res.steps
-    );
+    if res.verdict == Verdict::Unsafe {
+        // Only by a concrete run conforming to the final contract, which replays.
+        let c = res.counterexample.as_ref().unwrap();
+        let run = c
+            .run
+            .as_ref()
+            .unwrap_or_else(|| panic!("X0 is refuted: {:#?}", res.steps));
+        let mut with_final = l.scenario.clone();
+        with_final.agents[p.agent].sensor =
+            Arc::new(ContractSensor::new(Arc::new(res.contract.clone())));
+        let s = versa::analysis::scripted_scenario(&with_final, &run.errors);
+        let replay = versa::hybrid::simulate_run(&s, &run.run.init, run.run.seed);
+        assert_eq!(replay.traces, run.run.traces);
+        assert!(!replay.satisfied);
+        assert!(c
+            .init
+            .iter()
+            .zip(&run.run.init)
+            .all(|(b, x)| b.contains_point(x)));
+    }
     // Ẽ keeps the nominal cell, and the contract is calibrated to pr + ε′.
     assert!(res
         .environment

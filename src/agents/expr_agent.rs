@@ -61,6 +61,8 @@ pub struct ExprAgent {
     period: Option<f64>,
     transitions: Vec<Transition>,
     units: Vec<String>,
+    /// No flow and no control expression reads `t`.
+    time_invariant: bool,
 }
 
 fn ident_ok(s: &str) -> bool {
@@ -130,12 +132,16 @@ impl ExprAgent {
             }
             param(&v.name).map(Binding::Const)
         };
+        let reads_t = std::cell::Cell::new(false);
         let compile = |ctx: String, src: &str, with_inputs: bool| -> Result<Bound, AgentError> {
             let wrap = |source: ExprError| AgentError::Expr {
                 context: ctx.clone(),
                 source,
             };
             let e = Expr::parse(src).map_err(wrap)?;
+            if crate::expr::mentions_time(&e) {
+                reads_t.set(true);
+            }
             e.bind(&|v| local(v, with_inputs))
                 .and_then(Bound::expect_num)
                 .map_err(wrap)
@@ -221,6 +227,7 @@ impl ExprAgent {
             }
         }
         Ok(ExprAgent {
+            time_invariant: !reads_t.get(),
             units: vec![String::new(); states.len()],
             states,
             modes,
@@ -301,5 +308,10 @@ impl Agent for ExprAgent {
 
     fn transitions(&self) -> &[Transition] {
         &self.transitions
+    }
+
+    /// True when no flow and no control expression reads `t`.
+    fn time_invariant(&self) -> bool {
+        self.time_invariant
     }
 }

@@ -44,4 +44,8 @@ impl Agent for VanDerPol {
         ds[0] = y;
         ds[1] = self.mu * (1.0 - x * x) * y - x;
     }
+
+    fn time_invariant(&self) -> bool {
+        true
+    }
 }

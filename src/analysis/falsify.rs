@@ -1,23 +1,42 @@
-//! `falsify`: search the initial set for a run that violates the requirement.
+//! `falsify`: search the initial set — and, for set-valued sensors, the
+//! observation errors the sensors' sets allow — for a run that violates the
+//! requirement.
 //!
 //! The search space is the joint initial box (every agent's non-degenerate
-//! dimensions) mapped to the unit cube. A share of the budget goes to a
-//! Halton sequence (the centre first); the rest to the cross-entropy method:
-//! each generation draws points from a clipped normal around the elite set
-//! (the best fifth by robustness) and refits it. The objective is the run's
-//! robustness, the signed distance to violation minimised over the trace; a
-//! negative value is a concrete counterexample. A run that diverges (a
-//! non-finite state) is reported but never counted as a counterexample.
+//! dimensions) and, for every agent whose sensor has error-form set
+//! semantics (noisy, a perception contract), a piecewise-constant error
+//! sequence: `blocks` blocks of control periods, one value per block and
+//! observed dimension, in units of the error box at the true state (so every
+//! observation lies in the sensor's set; see [`Scripted`]). All coordinates
+//! are mapped to the unit cube.
+//!
+//! 1. **Designed errors first** (with perception coordinates): from the
+//!    centre of the initial set, every constant sign pattern of the error
+//!    over the observed dimensions (a bias held for the whole run, at the
+//!    set's edge), then the same patterns switching sign half-way.
+//! 2. A **Halton** start over the whole space (the centre first).
+//! 3. **Cross-entropy** generations: points drawn from a clipped normal
+//!    around the elite set (the best fifth by robustness), refitted.
+//!
+//! The objective is the run's robustness, the signed distance to violation
+//! minimised over the trace. A violating run is re-validated by a tighter
+//! integration ([`confirm`](super::confirm)) before it is reported; a run
+//! that diverges (a non-finite state) is never a counterexample.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use rand::Rng as _;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::Counterexample;
+use super::confirm::{confirm, Confirmation};
+use super::{Counterexample, Verdict};
 use crate::geom::{halton, mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, Run, Scenario};
+use crate::reach::adversary::sign_patterns;
+use crate::reach::Guarantee;
+use crate::sensors::{scriptable_dims, ErrorScript, Scripted};
 
 /// Settings of `falsify`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -27,12 +46,16 @@ pub struct FalsifyOptions {
     pub budget: usize,
     /// Seed (defaults to the scenario's).
     pub seed: Option<u64>,
-    /// Share of the budget spent on the Halton start (0..=1).
+    /// Share of the budget left after the designed errors spent on the Halton start (0..=1).
     pub initial_fraction: f64,
     /// Points per cross-entropy generation.
     pub population: usize,
     /// Stop at the first violation.
     pub stop_on_violation: bool,
+    /// Search over the observation errors of set-valued sensors too.
+    pub perception: bool,
+    /// Blocks of the piecewise-constant error sequence over the horizon.
+    pub blocks: usize,
 }
 
 impl Default for FalsifyOptions {
@@ -43,6 +66,8 @@ impl Default for FalsifyOptions {
             initial_fraction: 0.3,
             population: 20,
             stop_on_violation: true,
+            perception: true,
+            blocks: 8,
         }
     }
 }
@@ -62,22 +87,55 @@ impl FalsifyOptions {
         if self.population < 2 {
             return Err("population must be at least 2".into());
         }
+        if self.blocks == 0 {
+            return Err("blocks must be at least 1".into());
+        }
         Ok(())
     }
+}
+
+/// One agent's observation errors in a run: the script its sensor followed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentErrors {
+    /// Agent id.
+    pub agent: String,
+    /// The script.
+    pub script: ErrorScript,
+}
+
+/// `scn` with each listed agent's sensor following its script (see
+/// [`Scripted`]): replaying a counterexample's initial state and seed on it
+/// reproduces the run exactly.
+pub fn scripted_scenario(scn: &Scenario, errors: &[AgentErrors]) -> Scenario {
+    let mut s = scn.clone();
+    for e in errors {
+        if let Some(a) = s.agents.iter_mut().find(|a| a.id == e.agent) {
+            a.sensor = Arc::new(Scripted::new(a.sensor.clone(), e.script.clone()));
+        }
+    }
+    s
 }
 
 /// The result of `falsify`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FalsifyResult {
+    /// `unsafe` with a confirmed counterexample, else `unknown`.
+    pub verdict: Verdict,
+    /// What the verdict guarantees.
+    pub guarantee: Guarantee,
     /// Simulations run.
     pub simulations: usize,
     /// Smallest robustness found.
     pub best_robustness: f64,
     /// The run that achieved it.
     pub best_run: Run,
-    /// A violating run, when one was found.
+    /// A violating run, when one was found and confirmed.
     pub counterexample: Option<Counterexample>,
-    /// Best robustness after the Halton start and after each generation.
+    /// Violating runs that a tighter integration did not confirm, with why.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rejected: Vec<String>,
+    /// Best robustness after the start and after each generation.
     pub history: Vec<f64>,
     /// Wall-clock time (s).
     pub wall_time_s: f64,
@@ -85,14 +143,24 @@ pub struct FalsifyResult {
     pub method: String,
 }
 
+/// One perception coordinate: agent, block, state.
+type ErrCoord = (usize, usize, usize);
+
 struct Space {
-    /// `(agent, dimension)` of each search coordinate.
+    /// `(agent, dimension)` of each initial-state coordinate.
     coords: Vec<(usize, usize)>,
+    /// Perception coordinates, after the initial-state ones.
+    errors: Vec<ErrCoord>,
+    /// Per agent: observations per block (0: the agent is not scripted).
+    block: Vec<usize>,
+    blocks: usize,
+    /// Observed dimensions per agent.
+    observed: Vec<Vec<usize>>,
     boxes: Vec<BoxN>,
 }
 
 impl Space {
-    fn new(boxes: Vec<BoxN>) -> Space {
+    fn new(scn: &Scenario, boxes: Vec<BoxN>, opts: &FalsifyOptions) -> Space {
         let coords = boxes
             .iter()
             .enumerate()
@@ -105,7 +173,39 @@ impl Space {
                     .collect::<Vec<_>>()
             })
             .collect();
-        Space { coords, boxes }
+        let mut errors = Vec::new();
+        let mut block = vec![0; boxes.len()];
+        let mut observed = vec![Vec::new(); boxes.len()];
+        for (a, spec) in scn.agents.iter().enumerate() {
+            if !opts.perception || spec.agent.input_dim() == 0 {
+                continue;
+            }
+            let dims = scriptable_dims(spec.sensor.as_ref(), boxes[a].intervals());
+            if dims.is_empty() {
+                continue;
+            }
+            // Observations over the horizon (a switch restarts the clock: the last block repeats).
+            let obs = scn.steps().div_ceil(scn.period_steps(a)) + 1;
+            block[a] = obs.div_ceil(opts.blocks).max(1);
+            for b in 0..opts.blocks {
+                for &d in &dims {
+                    errors.push((a, b, d));
+                }
+            }
+            observed[a] = dims;
+        }
+        Space {
+            coords,
+            errors,
+            block,
+            blocks: opts.blocks,
+            observed,
+            boxes,
+        }
+    }
+
+    fn dim(&self) -> usize {
+        self.coords.len() + self.errors.len()
     }
 
     fn point(&self, u: &[f64]) -> Vec<Vec<f64>> {
@@ -115,6 +215,65 @@ impl Space {
             x[a][i] = iv.lo + ui.clamp(0.0, 1.0) * iv.width();
         }
         x
+    }
+
+    /// The error scripts of `u` (empty without perception coordinates).
+    fn scripts(&self, scn: &Scenario, u: &[f64]) -> Vec<AgentErrors> {
+        if self.errors.is_empty() {
+            return Vec::new();
+        }
+        let mut values: Vec<Vec<Vec<f64>>> = self
+            .boxes
+            .iter()
+            .map(|b| vec![vec![0.0; b.dim()]; self.blocks])
+            .collect();
+        for (&(a, b, d), &ui) in self.errors.iter().zip(&u[self.coords.len()..]) {
+            values[a][b][d] = 2.0 * ui.clamp(0.0, 1.0) - 1.0;
+        }
+        values
+            .into_iter()
+            .enumerate()
+            .filter(|(a, _)| self.block[*a] > 0)
+            .map(|(a, values)| AgentErrors {
+                agent: scn.agents[a].id.clone(),
+                script: ErrorScript {
+                    block: self.block[a],
+                    values,
+                },
+            })
+            .collect()
+    }
+
+    /// Designed error sequences from the centre: constant sign patterns,
+    /// then the same switching sign half-way.
+    fn designed(&self, seed: u64) -> Vec<Vec<f64>> {
+        if self.errors.is_empty() {
+            return Vec::new();
+        }
+        let k: usize = self.observed.iter().map(Vec::len).sum();
+        let patterns = sign_patterns(k, &mut rng_for(seed, 0xde51));
+        let mut out = Vec::new();
+        for switch in [false, true] {
+            if switch && self.blocks < 2 {
+                break;
+            }
+            for s in &patterns {
+                let mut u = vec![0.5; self.dim()];
+                for (i, &(a, b, d)) in self.errors.iter().enumerate() {
+                    // Position of (a, d) among all observed dimensions.
+                    let before: usize = self.observed[..a].iter().map(Vec::len).sum();
+                    let pos = before + self.observed[a].iter().position(|&x| x == d).unwrap_or(0);
+                    let sign = if switch && 2 * b >= self.blocks {
+                        -s[pos]
+                    } else {
+                        s[pos]
+                    };
+                    u[self.coords.len() + i] = 0.5 + 0.5 * sign;
+                }
+                out.push(u);
+            }
+        }
+        out
     }
 }
 
@@ -140,40 +299,62 @@ impl Space {
 /// assert!(c.run.traces[0].points[0][1] >= 1.05);
 /// ```
 pub fn falsify(scn: &Scenario, opts: &FalsifyOptions) -> FalsifyResult {
-    let start = Instant::now();
     let seed = opts.seed.unwrap_or(scn.seed);
-    let space = Space::new(scn.init_boxes());
-    let d = space.coords.len();
+    falsify_in(scn, &scn.init_boxes(), opts, seed)
+}
+
+/// [`falsify`] over the initial boxes `init` (one per agent), e.g. one
+/// partition of the initial set, with `seed`.
+pub fn falsify_in(
+    scn: &Scenario,
+    init: &[BoxN],
+    opts: &FalsifyOptions,
+    seed: u64,
+) -> FalsifyResult {
+    let start = Instant::now();
+    let space = Space::new(scn, init.to_vec(), opts);
+    let d = space.dim();
     let mut evaluated: Vec<(Vec<f64>, Run)> = Vec::new();
     let eval = |us: &[Vec<f64>], offset: usize| -> Vec<(Vec<f64>, Run)> {
         us.par_iter()
             .enumerate()
             .map(|(i, u)| {
-                let run = simulate_run(scn, &space.point(u), mix(seed, (offset + i) as u64));
+                let s = scripted_scenario(scn, &space.scripts(scn, u));
+                let run = simulate_run(&s, &space.point(u), mix(seed, (offset + i) as u64));
                 (u.clone(), run)
             })
             .collect()
     };
-    let violated = |e: &[(Vec<f64>, Run)]| e.iter().any(|(_, r)| is_violation(r));
-    // Halton start (the centre first).
-    let n0 = ((opts.budget as f64 * opts.initial_fraction).round() as usize).clamp(1, opts.budget);
-    let starts: Vec<Vec<f64>> = (0..n0)
-        .map(|i| {
-            if i == 0 {
-                vec![0.5; d]
-            } else {
-                halton(i as u64, d)
-            }
-        })
-        .collect();
-    evaluated.extend(eval(&starts, 0));
+    let done = |e: &[(Vec<f64>, Run)]| {
+        e.len() >= opts.budget || (opts.stop_on_violation && e.iter().any(|(_, r)| is_violation(r)))
+    };
+    // Designed errors, then the Halton start (the centre first).
+    let mut designed = space.designed(seed);
+    designed.truncate(opts.budget);
+    let n_designed = designed.len();
+    if !designed.is_empty() {
+        evaluated.extend(eval(&designed, 0));
+    }
+    let rest = opts.budget - evaluated.len();
+    let n0 = ((rest as f64 * opts.initial_fraction).round() as usize).min(rest);
+    let n0 = if evaluated.is_empty() { n0.max(1) } else { n0 };
+    if !done(&evaluated) && n0 > 0 {
+        let starts: Vec<Vec<f64>> = (0..n0)
+            .map(|i| {
+                if i == 0 {
+                    vec![0.5; d]
+                } else {
+                    halton(i as u64, d)
+                }
+            })
+            .collect();
+        let offset = evaluated.len();
+        evaluated.extend(eval(&starts, offset));
+    }
     let mut history = vec![best(&evaluated)];
     // Cross-entropy generations.
     let mut rng = rng_for(seed, 0xFA15);
-    while evaluated.len() < opts.budget
-        && d > 0
-        && !(opts.stop_on_violation && violated(&evaluated))
-    {
+    while !done(&evaluated) && d > 0 {
         let mut order: Vec<usize> = (0..evaluated.len()).collect();
         order.sort_by(|&a, &b| {
             evaluated[a]
@@ -214,27 +395,82 @@ pub fn falsify(scn: &Scenario, opts: &FalsifyOptions) -> FalsifyResult {
         })
         .expect("at least one simulation");
     let best_run = evaluated[best_i].1.clone();
-    let counterexample = evaluated
-        .iter()
-        .filter(|(_, r)| is_violation(r))
-        .min_by(|a, b| a.1.robustness.total_cmp(&b.1.robustness))
-        .map(|(_, r)| Counterexample {
-            partition: String::new(),
-            run: r.clone(),
-        });
+    // Confirm the most violating runs, a few at most.
+    let mut violating: Vec<&(Vec<f64>, Run)> =
+        evaluated.iter().filter(|(_, r)| is_violation(r)).collect();
+    violating.sort_by(|a, b| a.1.robustness.total_cmp(&b.1.robustness));
+    let mut rejected = Vec::new();
+    let mut confirmed = None;
+    for (u, run) in violating.into_iter().take(CONFIRM_TRIES) {
+        let errors = space.scripts(scn, u);
+        match confirm(&scripted_scenario(scn, &errors), run) {
+            Confirmation::Confirmed { run, basis } => {
+                confirmed = Some((run, errors, basis));
+                break;
+            }
+            Confirmation::Rejected { reason } => rejected.push(reason),
+        }
+    }
+    let perception = if space.errors.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " over the initial set and piecewise-constant observation errors ({} blocks) inside the sensors' sets, {n_designed} designed error sequences first,",
+            space.blocks
+        )
+    };
+    let (verdict, guarantee, counterexample) = match confirmed {
+        Some((run, errors, basis)) => (
+            Verdict::Unsafe,
+            Guarantee::Sound {
+                basis: if errors.is_empty() {
+                    basis
+                } else {
+                    format!("{basis}; every observation lies in its sensor's set (the error sequence is recorded)")
+                },
+            },
+            Some(Counterexample {
+                partition: String::new(),
+                run,
+                errors,
+            }),
+        ),
+        None => (
+            Verdict::Unknown,
+            Guarantee::None {
+                reason: format!(
+                    "no confirmed violation in {} simulations (best robustness {:.4}){}; falsification proves nothing",
+                    evaluated.len(),
+                    best_run.robustness,
+                    if rejected.is_empty() {
+                        String::new()
+                    } else {
+                        format!("; {} violating runs were numerical artefacts: {}", rejected.len(), rejected[0])
+                    }
+                ),
+            },
+            None,
+        ),
+    };
     FalsifyResult {
+        verdict,
+        guarantee,
         simulations: evaluated.len(),
         best_robustness: best_run.robustness,
         best_run,
         counterexample,
+        rejected,
         history,
         wall_time_s: start.elapsed().as_secs_f64(),
         method: format!(
-            "{n0} Halton points, then cross-entropy generations of {}",
+            "search{perception} {n0} Halton points, then cross-entropy generations of {}",
             opts.population
         ),
     }
 }
+
+/// Violating runs re-validated before the search gives up on confirming one.
+const CONFIRM_TRIES: usize = 3;
 
 fn is_violation(r: &Run) -> bool {
     !r.satisfied && r.diverged_at.is_none()

@@ -1,13 +1,19 @@
 //! Analyses: each a function from a scenario (and options) to a typed,
 //! serialisable result.
 
+pub mod confirm;
 pub mod darepc;
 pub mod falsify;
+pub mod fresh;
 pub mod simulate;
 pub mod verify;
 
+pub use confirm::{confirm, Confirmation};
 pub use darepc::{darepc, DarepcOptions, DarepcResult};
-pub use falsify::{falsify, FalsifyOptions, FalsifyResult};
+pub use falsify::{
+    falsify, falsify_in, scripted_scenario, AgentErrors, FalsifyOptions, FalsifyResult,
+};
+pub use fresh::{validate_fresh, FreshReport, FreshRuns};
 pub use simulate::{simulate, SimulateOptions, SimulateResult};
 pub use verify::{
     points_in_tubes, verify, Counterexample, Partition, VerifyOptions, VerifyResult, VerifyStats,

@@ -3,8 +3,11 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::confirm::{confirm, Confirmation};
+use super::{Counterexample, Verdict};
 use crate::geom::{mix, rng_for};
 use crate::hybrid::{simulate_run, Run, Scenario};
+use crate::reach::Guarantee;
 
 /// Settings of `simulate`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -32,10 +35,21 @@ pub struct SimulateResult {
     pub runs: Vec<Run>,
     /// Runs that satisfied the requirement.
     pub satisfied: usize,
-    /// Runs that violated it.
+    /// Runs that violated it (and did not diverge).
     pub violated: usize,
+    /// Runs whose integration failed (a non-finite state, or the integrator
+    /// gave up): failures of the computation, not counterexamples.
+    #[serde(default)]
+    pub failed: usize,
     /// The seed used.
     pub seed: u64,
+    /// `unsafe` (a violation confirmed by a tighter integration), `safe`
+    /// (every run satisfied the requirement) or `unknown`.
+    pub verdict: Verdict,
+    /// What the verdict guarantees.
+    pub guarantee: Guarantee,
+    /// The confirmed violating run, when there is one.
+    pub counterexample: Option<Counterexample>,
 }
 
 /// Run `opts.runs` simulations, initial states uniform in each agent's box;
@@ -56,7 +70,8 @@ pub struct SimulateResult {
 /// )
 /// .unwrap();
 /// let res = simulate(&loaded.scenario, &SimulateOptions { runs: 5, seed: Some(1) });
-/// assert_eq!((res.runs.len(), res.violated), (5, 0));
+/// assert_eq!((res.runs.len(), res.violated, res.failed), (5, 0, 0));
+/// assert_eq!(res.verdict, Verdict::Safe);
 /// ```
 pub fn simulate(scn: &Scenario, opts: &SimulateOptions) -> SimulateResult {
     let seed = opts.seed.unwrap_or(scn.seed);
@@ -74,10 +89,93 @@ pub fn simulate(scn: &Scenario, opts: &SimulateOptions) -> SimulateResult {
         })
         .collect();
     let satisfied = runs.iter().filter(|r| r.satisfied).count();
+    let failed = runs.iter().filter(|r| r.diverged_at.is_some()).count();
+    let violated = runs.len() - satisfied - failed;
+    let n = runs.len();
+    let mut violating: Vec<&Run> = runs
+        .iter()
+        .filter(|r| !r.satisfied && r.diverged_at.is_none())
+        .collect();
+    violating.sort_by(|a, b| a.robustness.total_cmp(&b.robustness));
+    let mut rejected = Vec::new();
+    let mut confirmed = None;
+    for run in violating.into_iter().take(3) {
+        match confirm(scn, run) {
+            Confirmation::Confirmed { run, basis } => {
+                confirmed = Some((run, basis));
+                break;
+            }
+            Confirmation::Rejected { reason } => rejected.push(reason),
+        }
+    }
+    let (verdict, guarantee, counterexample) = if let Some((run, basis)) = confirmed {
+        (
+            Verdict::Unsafe,
+            Guarantee::Sound {
+                basis: format!("{violated} of {n} simulations violate the requirement; {basis}"),
+            },
+            Some(Counterexample {
+                partition: String::new(),
+                run,
+                errors: Vec::new(),
+            }),
+        )
+    } else if scn.requirement.is_empty() {
+        (
+            Verdict::Unknown,
+            Guarantee::None {
+                reason: "the scenario has no requirement".into(),
+            },
+            None,
+        )
+    } else if violated > 0 || failed > 0 {
+        let mut why = Vec::new();
+        if failed > 0 {
+            why.push(format!(
+                "{failed} of {n} simulations failed (their integration diverged or gave up); a failed run is neither a counterexample nor evidence of safety"
+            ));
+        }
+        if let Some(first) = rejected.first() {
+            why.push(format!(
+                "{violated} violating runs were not confirmed by a tighter integration: {first}"
+            ));
+        }
+        (
+            Verdict::Unknown,
+            Guarantee::None {
+                reason: why.join("; "),
+            },
+            None,
+        )
+    } else {
+        (
+            Verdict::Safe,
+            Guarantee::Probabilistic {
+                method: "monte-carlo".into(),
+                samples: n,
+                random_samples: n,
+                epsilon: Some(3.0 / n.max(1) as f64),
+                delta: Some(0.05),
+                tubes: 0,
+                fresh_runs: n,
+                distribution: "initial states uniform in each agent's initial box, observations drawn by each sensor's point semantics".into(),
+                statement: format!(
+                    "all {n} simulations from uniformly random initial states satisfy the requirement at every grid instant; with 95 % \
+                     confidence at most {:.3} % of initial states (uniform measure) lead to a violation (rule of three)",
+                    300.0 / n.max(1) as f64
+                ),
+            },
+            None,
+        )
+    };
     SimulateResult {
-        violated: runs.len() - satisfied,
+        violated,
+        failed,
         satisfied,
         runs,
         seed,
+        verdict,
+        guarantee,
+        counterexample,
     }
 }

@@ -14,11 +14,16 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::confirm::{confirm, Confirmation};
+use super::falsify::{falsify_in, AgentErrors, FalsifyOptions};
+use super::fresh::{validate_fresh, FreshReport, FreshRuns};
 use super::Verdict;
 use crate::expr::Truth;
 use crate::geom::{mix, rng_for, BoxN};
 use crate::hybrid::{reach_tree, simulate_run, ReachTree, Run, Scenario};
+use crate::reach::dryvr::sample_plan;
 use crate::reach::{Bloat, DryvrOptions, Guarantee, ReachError};
+use crate::sensors::scriptable_dims;
 
 /// Settings of `verify`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -28,10 +33,17 @@ pub struct VerifyOptions {
     pub dryvr: DryvrOptions,
     /// Most bisections of the initial set along one path.
     pub max_refinements: usize,
-    /// Concrete simulations per partition when its tubes are not inside the requirement.
+    /// Concrete simulations per partition when its tubes are not inside the
+    /// requirement (besides the tubes' own sample points).
     pub counterexample_sims: usize,
     /// Stop refining once a counterexample is found.
     pub stop_at_counterexample: bool,
+    /// Simulations of the adversarial search (initial states and observation
+    /// errors inside the sensors' sets) run on every partition with a
+    /// set-valued sensor before it is called safe (0: none).
+    pub attack_budget: usize,
+    /// The fresh-run validation behind a `safe` verdict.
+    pub fresh: FreshRuns,
 }
 
 impl Default for VerifyOptions {
@@ -41,6 +53,24 @@ impl Default for VerifyOptions {
             max_refinements: 8,
             counterexample_sims: 20,
             stop_at_counterexample: true,
+            attack_budget: 100,
+            fresh: FreshRuns::default(),
+        }
+    }
+}
+
+impl VerifyOptions {
+    /// Check the settings; the message names the bad one.
+    pub fn validate(&self) -> Result<(), String> {
+        self.dryvr.validate().map_err(|m| format!("dryvr.{m}"))?;
+        self.fresh.validate().map_err(|m| format!("fresh.{m}"))
+    }
+
+    /// The adversarial search run on a partition.
+    fn attack(&self) -> FalsifyOptions {
+        FalsifyOptions {
+            budget: self.attack_budget,
+            ..FalsifyOptions::default()
         }
     }
 }
@@ -69,6 +99,11 @@ pub struct Counterexample {
     pub partition: String,
     /// The run (initial state, seed, traces, violation time).
     pub run: Run,
+    /// The observation errors the run's set-valued sensors followed (empty:
+    /// each sensor's own point semantics); replay with
+    /// [`scripted_scenario`](super::falsify::scripted_scenario).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub errors: Vec<AgentErrors>,
 }
 
 /// Counts and timing.
@@ -84,7 +119,8 @@ pub struct VerifyStats {
     pub transitions: usize,
     /// Tubes computed.
     pub tubes: usize,
-    /// Simulations run (tube samples and counterexample searches).
+    /// Simulations run (tube samples, counterexample and adversarial
+    /// searches, fresh validation runs).
     pub simulations: usize,
     /// Wall-clock time in seconds.
     pub wall_time_s: f64,
@@ -109,8 +145,46 @@ struct Outcome {
     verdict: Verdict,
     reason: String,
     tree: ReachTree,
-    counterexample: Option<Run>,
+    counterexample: Option<Found>,
     simulations: usize,
+    /// Whether bisecting the partition can help.
+    refinable: bool,
+}
+
+/// A confirmed violating run, the errors it followed and what it rests on.
+struct Found {
+    run: Run,
+    errors: Vec<AgentErrors>,
+    basis: String,
+}
+
+/// Whether some agent of `scn` has a sensor whose errors can be scripted over `init`.
+pub(crate) fn has_set_valued_sensor(scn: &Scenario, init: &[BoxN]) -> bool {
+    scn.agents.iter().zip(init).any(|(a, b)| {
+        a.agent.input_dim() > 0 && !scriptable_dims(a.sensor.as_ref(), b.intervals()).is_empty()
+    })
+}
+
+/// Initial states to try as counterexamples: the tubes' own sample points
+/// (centre, axis extremes, corners) of every agent's box, then the centre
+/// and uniform random points.
+fn candidates(init: &[BoxN], opts: &VerifyOptions, seed: u64) -> Vec<Vec<Vec<f64>>> {
+    let plans: Vec<Vec<Vec<f64>>> = init
+        .iter()
+        .enumerate()
+        .map(|(a, b)| sample_plan(b, &opts.dryvr, &mut rng_for(seed, 0x5A3F + a as u64)).points)
+        .collect();
+    let longest = plans.iter().map(Vec::len).max().unwrap_or(0);
+    let mut out: Vec<Vec<Vec<f64>>> = (0..longest)
+        .map(|i| plans.iter().map(|p| p[i % p.len()].clone()).collect())
+        .collect();
+    let mut rng = rng_for(seed, u64::MAX - 1);
+    out.extend((0..opts.counterexample_sims).map(|_| {
+        init.iter()
+            .map(|b| b.sample_uniform(&mut rng))
+            .collect::<Vec<_>>()
+    }));
+    out
 }
 
 fn analyse(
@@ -122,76 +196,142 @@ fn analyse(
     let tree = reach_tree(scn, init, &opts.dryvr, seed)?;
     let mut simulations = tree.simulations;
     let check = tree.check();
+    let attackable = opts.attack_budget > 0 && has_set_valued_sensor(scn, init);
+    let unsafe_outcome = |tree, found: Found, simulations, reason: String| Outcome {
+        verdict: Verdict::Unsafe,
+        reason,
+        tree,
+        counterexample: Some(found),
+        simulations,
+        refinable: false,
+    };
     if check == Truth::True {
+        if attackable {
+            let res = falsify_in(scn, init, &opts.attack(), mix(seed, 0xA77AC));
+            simulations += res.simulations;
+            if let Some(c) = res.counterexample {
+                let reason = format!(
+                    "every tube box satisfies the requirement, but a run whose observations stay in the sensor's sets violates it at t = {} (the tubes miss it)",
+                    c.run.violation_time.unwrap_or(f64::NAN)
+                );
+                let Guarantee::Sound { basis } = res.guarantee else {
+                    unreachable!("a confirmed counterexample is sound")
+                };
+                let found = Found {
+                    run: c.run,
+                    errors: c.errors,
+                    basis,
+                };
+                return Ok(unsafe_outcome(tree, found, simulations, reason));
+            }
+        }
         return Ok(Outcome {
             verdict: Verdict::Safe,
-            reason: "every tube box satisfies the requirement".into(),
+            reason: if attackable {
+                format!(
+                    "every tube box satisfies the requirement; an adversarial search of {} runs (observation errors inside the sensors' sets) found no violation",
+                    opts.attack_budget
+                )
+            } else {
+                "every tube box satisfies the requirement".into()
+            },
             tree,
             counterexample: None,
             simulations,
+            refinable: false,
         });
     }
-    // Look for a concrete violation: the centre, then uniform random points.
-    let mut rng = rng_for(seed, u64::MAX - 1);
-    let starts: Vec<Vec<Vec<f64>>> = (0..opts.counterexample_sims)
-        .map(|i| {
-            if i == 0 {
-                init.iter().map(BoxN::centre).collect()
-            } else {
-                init.iter().map(|b| b.sample_uniform(&mut rng)).collect()
-            }
-        })
-        .collect();
+    // Look for a concrete violation: the tubes' sample points, then random ones.
+    let starts = candidates(init, opts, seed);
     simulations += starts.len();
     let runs: Vec<Run> = starts
         .par_iter()
         .enumerate()
         .map(|(i, x0)| simulate_run(scn, x0, mix(seed, 0xC0FFEE + i as u64)))
         .collect();
-    let worst = runs
+    let mut violating: Vec<Run> = runs
         .into_iter()
         .filter(|r| !r.satisfied && r.diverged_at.is_none())
-        .min_by(|a, b| a.robustness.total_cmp(&b.robustness));
-    if let Some(run) = worst {
-        return Ok(Outcome {
-            verdict: Verdict::Unsafe,
-            reason: format!(
-                "a simulation from this partition violates the requirement at t = {}",
-                run.violation_time.unwrap_or(f64::NAN)
-            ),
-            tree,
-            counterexample: Some(run),
-            simulations,
-        });
+        .collect();
+    violating.sort_by(|a, b| a.robustness.total_cmp(&b.robustness));
+    let mut rejected: Vec<String> = Vec::new();
+    for run in violating.iter().take(3) {
+        match confirm(scn, run) {
+            Confirmation::Confirmed { run, basis } => {
+                let reason = format!(
+                    "a simulation from this partition violates the requirement at t = {}",
+                    run.violation_time.unwrap_or(f64::NAN)
+                );
+                let found = Found {
+                    run,
+                    errors: Vec::new(),
+                    basis,
+                };
+                return Ok(unsafe_outcome(tree, found, simulations, reason));
+            }
+            Confirmation::Rejected { reason } => rejected.push(reason),
+        }
+    }
+    if attackable {
+        let res = falsify_in(scn, init, &opts.attack(), mix(seed, 0xA77AC));
+        simulations += res.simulations;
+        if let Some(c) = res.counterexample {
+            let reason = format!(
+                "a run from this partition whose observations stay in the sensor's sets violates the requirement at t = {}",
+                c.run.violation_time.unwrap_or(f64::NAN)
+            );
+            let Guarantee::Sound { basis } = res.guarantee else {
+                unreachable!("a confirmed counterexample is sound")
+            };
+            let found = Found {
+                run: c.run,
+                errors: c.errors,
+                basis,
+            };
+            return Ok(unsafe_outcome(tree, found, simulations, reason));
+        }
+        rejected.extend(res.rejected);
     }
     let failed = tree.nodes.iter().find_map(|n| match &n.end {
         crate::hybrid::NodeEnd::Failed { reason, .. } => Some(reason.clone()),
         _ => None,
     });
-    let reason = if let Some(why) = &tree.incomplete {
+    let diverged = tree.nodes.iter().find_map(|n| match n.end {
+        crate::hybrid::NodeEnd::Diverged { t } => Some(t),
+        _ => None,
+    });
+    let mut refinable = true;
+    let mut reason = if let Some(why) = &tree.incomplete {
         format!("the reach tree is incomplete: {why}")
     } else if let Some(why) = failed {
         format!("the reach failed {why}")
-    } else if tree
-        .nodes
-        .iter()
-        .any(|n| matches!(n.end, crate::hybrid::NodeEnd::Diverged { .. }))
-    {
-        "a sample simulation diverged".to_string()
+    } else if let Some(t) = diverged {
+        // The integrator gave up or the state blew up: a smaller initial box does not change that.
+        refinable = false;
+        format!(
+            "a sample simulation diverged at t = {t} (the integrator gave up or the state became non-finite); not refined: bisecting the initial set does not help an integration that fails"
+        )
     } else if check == Truth::False {
         format!(
             "a tube box lies entirely outside the requirement, but none of {} simulations violated it",
-            opts.counterexample_sims
+            starts.len()
         )
     } else {
         "some tube boxes are partly outside the requirement".to_string()
     };
+    if let Some(first) = rejected.first() {
+        reason.push_str(&format!(
+            "; {} violating runs were not confirmed by a tighter integration: {first}",
+            rejected.len()
+        ));
+    }
     Ok(Outcome {
         verdict: Verdict::Unknown,
         reason,
         tree,
         counterexample: None,
         simulations,
+        refinable,
     })
 }
 
@@ -224,9 +364,7 @@ fn analyse(
 /// assert!(render_svg(&report, &opts).unwrap().starts_with("<svg"));
 /// ```
 pub fn verify(scn: &Scenario, opts: &VerifyOptions) -> Result<VerifyResult, ReachError> {
-    opts.dryvr
-        .validate()
-        .map_err(|m| ReachError::Invalid(format!("dryvr.{m}")))?;
+    opts.validate().map_err(ReachError::Invalid)?;
     let start = Instant::now();
     let root = scn.init_boxes();
     let scale: Vec<Vec<f64>> = root
@@ -236,6 +374,7 @@ pub fn verify(scn: &Scenario, opts: &VerifyOptions) -> Result<VerifyResult, Reac
     let mut stats = VerifyStats::default();
     let mut leaves: Vec<Partition> = Vec::new();
     let mut counterexample: Option<Counterexample> = None;
+    let mut basis = String::new();
     let mut level: Vec<(String, Vec<BoxN>)> = vec![(String::new(), root)];
     let mut depth = 0;
     while !level.is_empty() {
@@ -252,7 +391,10 @@ pub fn verify(scn: &Scenario, opts: &VerifyOptions) -> Result<VerifyResult, Reac
             stats.simulations += out.simulations;
             let stop = counterexample.is_some() && opts.stop_at_counterexample;
             let split = widest(&init, &scale).filter(|_| {
-                out.verdict == Verdict::Unknown && depth < opts.max_refinements && !stop
+                out.verdict == Verdict::Unknown
+                    && out.refinable
+                    && depth < opts.max_refinements
+                    && !stop
             });
             if let Some((a, i)) = split {
                 let (lo, hi) = init[a].bisect(i);
@@ -265,18 +407,21 @@ pub fn verify(scn: &Scenario, opts: &VerifyOptions) -> Result<VerifyResult, Reac
                 next.push((format!("{path}1"), h));
                 continue;
             }
-            if let Some(run) = out.counterexample {
+            if let Some(found) = out.counterexample {
                 let better = counterexample
                     .as_ref()
-                    .is_none_or(|c| run.robustness < c.run.robustness);
+                    .is_none_or(|c| found.run.robustness < c.run.robustness);
                 if better {
+                    basis = found.basis;
                     counterexample = Some(Counterexample {
                         partition: path.clone(),
-                        run,
+                        run: found.run,
+                        errors: found.errors,
                     });
                 }
             }
-            let reason = if out.verdict == Verdict::Unknown && depth >= opts.max_refinements {
+            let bound_hit = out.refinable && depth >= opts.max_refinements;
+            let reason = if out.verdict == Verdict::Unknown && bound_hit {
                 format!(
                     "{} (refinement bound {} reached)",
                     out.reason, opts.max_refinements
@@ -309,22 +454,38 @@ pub fn verify(scn: &Scenario, opts: &VerifyOptions) -> Result<VerifyResult, Reac
         depth += 1;
     }
     leaves.sort_by(|a, b| a.path.cmp(&b.path));
-    let verdict = if counterexample.is_some() {
+    let mut verdict = if counterexample.is_some() {
         Verdict::Unsafe
     } else if leaves.iter().all(|p| p.verdict == Verdict::Safe) {
         Verdict::Safe
     } else {
         Verdict::Unknown
     };
-    let guarantee = match verdict {
-        Verdict::Unsafe => Guarantee::Sound {
-            basis: "a concrete closed-loop simulation from the initial set violates the requirement (numerical integration)".into(),
-        },
+    let mut guarantee = match verdict {
+        Verdict::Unsafe => Guarantee::Sound { basis },
         Verdict::Unknown => Guarantee::None {
             reason: "some partitions could be neither proved nor refuted".into(),
         },
-        Verdict::Safe => dryvr_guarantee(&leaves, &opts.dryvr, stats.tubes),
+        Verdict::Safe => Guarantee::None {
+            reason: String::new(),
+        },
     };
+    if verdict == Verdict::Safe {
+        // The tubes come from their own samples: validate them on fresh runs.
+        let fresh = validate_fresh(scn, &leaves, &opts.fresh, mix(scn.seed, 0xF2E5));
+        stats.simulations += fresh.runs;
+        match fresh.escape {
+            None => guarantee = dryvr_guarantee(&leaves, &opts.dryvr, stats.tubes, &fresh),
+            Some(why) => {
+                verdict = Verdict::Unknown;
+                guarantee = Guarantee::None {
+                    reason: format!(
+                        "every tube box satisfies the requirement, but the tubes fail their validation: {why}"
+                    ),
+                };
+            }
+        }
+    }
     stats.partitions = leaves.len();
     stats.wall_time_s = start.elapsed().as_secs_f64();
     Ok(VerifyResult {
@@ -336,7 +497,13 @@ pub fn verify(scn: &Scenario, opts: &VerifyOptions) -> Result<VerifyResult, Reac
     })
 }
 
-pub(crate) fn dryvr_guarantee(leaves: &[Partition], d: &DryvrOptions, tubes: usize) -> Guarantee {
+/// The guarantee of a `safe` verdict whose tubes passed the fresh-run validation `fresh`.
+pub(crate) fn dryvr_guarantee(
+    leaves: &[Partition],
+    d: &DryvrOptions,
+    tubes: usize,
+    fresh: &FreshReport,
+) -> Guarantee {
     let samples = leaves
         .iter()
         .filter_map(|p| p.tree.as_ref().map(|t| t.samples))
@@ -347,33 +514,19 @@ pub(crate) fn dryvr_guarantee(leaves: &[Partition], d: &DryvrOptions, tubes: usi
         Bloat::PiecewiseExp => "dryvr",
         Bloat::Pointwise => "dryvr-pw",
     };
-    let mut kinds = vec!["the box's centre"];
-    if d.axis_samples {
-        kinds.push("its axis extremes");
-    }
-    if d.corner_limit > 0 {
-        kinds.push("all its corners when there are few");
-    }
-    if d.random_corners > 0 {
-        kinds.push("random corners");
-    }
-    let others = format!(", the others at {}", kinds.join(", "));
-    let mut statement = format!(
-        "each tube bloats a centre simulation by sensitivities measured on at least {samples} simulations \
-         ({random} uniformly random{others}); trajectories whose sensitivity exceeds every sampled one may leave the tubes"
+    let statement = format!(
+        "{}; the tubes were built from their own sample simulations (at least {samples} per tube, {random} of them uniformly random) and every box satisfies the requirement",
+        fresh.statement()
     );
-    if let (Some(e), Some(dl)) = (d.epsilon, d.delta) {
-        statement.push_str(&format!(
-            "; the random sample count follows k >= ln(1/delta)/epsilon for epsilon = {e}, delta = {dl}"
-        ));
-    }
     Guarantee::Probabilistic {
         method: method.into(),
         samples,
         random_samples: random,
-        epsilon: d.epsilon,
-        delta: d.delta,
+        epsilon: Some(fresh.epsilon),
+        delta: Some(fresh.delta),
         tubes,
+        fresh_runs: fresh.runs,
+        distribution: fresh.distribution.clone(),
         statement,
     }
 }

@@ -41,6 +41,7 @@ pub(crate) fn guarantee(g: &Guarantee) -> String {
             epsilon,
             delta,
             tubes,
+            fresh_runs,
             ..
         } => {
             let mut s = if *tubes > 0 {
@@ -49,7 +50,14 @@ pub(crate) fn guarantee(g: &Guarantee) -> String {
                 format!("probabilistic ({method}): {samples} simulations")
             };
             if let (Some(e), Some(d)) = (epsilon, delta) {
-                s.push_str(&format!(", epsilon {e:.4}, delta {d}"));
+                if *tubes > 0 && *fresh_runs > 0 {
+                    s.push_str(&format!(
+                        "; {fresh_runs} fresh runs all inside the tubes: P(a random run leaves them) <= {e} at confidence {} %",
+                        100.0 * (1.0 - d)
+                    ));
+                } else {
+                    s.push_str(&format!(", epsilon {e:.4}, delta {d}"));
+                }
             }
             s
         }

@@ -8,9 +8,12 @@
 //! interval arithmetic, sound for any reset expression) to the run's boxes,
 //! each first narrowed to its part where the guard can hold (HC4
 //! contraction: a trajectory switches at a step where the guard holds),
-//! and since its members enter at different times across the run, the
-//! child's tubes are smeared over the run's length (exact for time-invariant
-//! dynamics). The parent's tubes end at the first box entirely inside a guard.
+//! and since its members enter at different times across the run: when the
+//! agent and its sensor do not read the time, the child's tube from the
+//! run's start is smeared over the run's length (a late entrant follows a
+//! shifted copy of an early one); otherwise the child is reached from every
+//! entry instant and the tubes are joined ([`reach_per_entry`]). The
+//! parent's tubes end at the first box entirely inside a guard.
 //!
 //! **Time-abstract trees** ([`Scenario::time_abstract`]: one agent whose
 //! dynamics and controller do not read the time, and a requirement, guards
@@ -279,30 +282,39 @@ pub fn reach_tree(
                 Some(t) => t,
                 None => {
                     let spec = &scn.agents[a];
-                    let r = ModeReacher {
+                    let reacher = ModeReacher {
                         agent: spec.agent.as_ref(),
                         sensor: spec.sensor.as_ref(),
                         integrator: scn.integrator,
                         dt: scn.dt,
                         period_steps: scn.period_steps(a),
                         opts,
+                    };
+                    let agent_seed = mix(node_seed, a as u64);
+                    let shift_exact = spec.agent.time_invariant() && spec.sensor.time_invariant();
+                    if p.window == 0 || shift_exact {
+                        let r = reacher
+                            .reach_until(p.modes[a], &p.init[a], p.k0, steps, agent_seed, until)?;
+                        tree.tubes += 1;
+                        tree.simulations += r.simulations;
+                        if r.stopped {
+                            stopped = Some(p.k0 + r.tube.len());
+                        }
+                        let mut tube = r.tube;
+                        // Members entering d steps late follow the same path d steps late.
+                        tube.smear(p.window);
+                        (tube, r.samples, r.failed)
+                    } else {
+                        // Dynamics or sensor read the time: a member entering
+                        // later does not follow a shifted copy of an earlier
+                        // one, so the child is reached from every entry instant.
+                        let u = reach_per_entry(
+                            &reacher, p.modes[a], &p.init[a], p.k0, p.window, steps, agent_seed,
+                        )?;
+                        tree.tubes += u.tubes;
+                        tree.simulations += u.simulations;
+                        (u.tube, u.samples, u.failed)
                     }
-                    .reach_until(
-                        p.modes[a],
-                        &p.init[a],
-                        p.k0,
-                        steps,
-                        mix(node_seed, a as u64),
-                        until,
-                    )?;
-                    tree.tubes += 1;
-                    tree.simulations += r.simulations;
-                    if r.stopped {
-                        stopped = Some(p.k0 + r.tube.len());
-                    }
-                    let mut tube = r.tube;
-                    tube.smear(p.window);
-                    (tube, r.samples, r.failed)
                 }
             };
             let end = p.k0 + tube.len();
@@ -540,6 +552,65 @@ pub fn reach_tree(
         tree.samples = 0;
     }
     Ok(tree)
+}
+
+/// The union of the tubes reached from `init` at each entry instant
+/// `k0 + d`, `d = 0..=window`.
+struct EntryUnion {
+    tube: Tube,
+    samples: usize,
+    failed: Option<String>,
+    tubes: usize,
+    simulations: usize,
+}
+
+/// Reach a child whose members enter at any grid instant of
+/// `k0..=k0 + window` without assuming the dynamics are shift-invariant:
+/// one tube per entry instant, box `i` the hull of the tubes of the members
+/// that have entered by then. It ends where the shortest member's tube ends.
+fn reach_per_entry(
+    reacher: &ModeReacher<'_>,
+    mode: usize,
+    init: &BoxN,
+    k0: usize,
+    window: usize,
+    steps: usize,
+    seed: u64,
+) -> Result<EntryUnion, ReachError> {
+    use rayon::prelude::*;
+    let last = window.min(steps.saturating_sub(k0 + 1));
+    let reaches: Vec<_> = (0..=last)
+        .into_par_iter()
+        .map(|d| reacher.reach(mode, init, k0 + d, steps, mix(seed, d as u64)))
+        .collect::<Result<_, _>>()?;
+    let len = reaches
+        .iter()
+        .enumerate()
+        .map(|(d, r)| d + r.tube.len())
+        .min()
+        .unwrap_or(0);
+    let n = init.dim();
+    let mut tube = Tube::empty(k0, reacher.dt, n);
+    let (mut lo, mut hi) = (vec![0.0; n], vec![0.0; n]);
+    for i in 0..len {
+        lo.fill(f64::INFINITY);
+        hi.fill(f64::NEG_INFINITY);
+        for (d, r) in reaches.iter().enumerate().take(i + 1) {
+            let (l, h) = (r.tube.lo(i - d), r.tube.hi(i - d));
+            for j in 0..n {
+                lo[j] = lo[j].min(l[j]);
+                hi[j] = hi[j].max(h[j]);
+            }
+        }
+        tube.push(&lo, &hi);
+    }
+    Ok(EntryUnion {
+        tube,
+        samples: reaches.iter().map(|r| r.samples).min().unwrap_or(0),
+        failed: reaches.iter().find_map(|r| r.failed.clone()),
+        tubes: reaches.len(),
+        simulations: reaches.iter().map(|r| r.simulations).sum(),
+    })
 }
 
 fn mode_name(scn: &Scenario, a: usize, m: usize) -> String {

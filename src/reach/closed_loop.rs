@@ -42,7 +42,9 @@
 
 use rayon::prelude::*;
 
+use super::adversary;
 use super::dryvr::{self, DryvrOptions, SamplePlan};
+use super::sweep::{Sweep, EXCURSION_FACTOR};
 use super::{Integrator, ReachError, Stepper, Tube};
 use crate::agents::Agent;
 use crate::geom::{rng_for, BoxN, Interval, Rng};
@@ -103,12 +105,27 @@ impl ModeReacher<'_> {
         k_end: usize,
         rng: &mut Rng,
     ) -> Vec<f64> {
+        self.simulate_swept(mode, x0, k0, k_end, rng, false).0
+    }
+
+    /// As [`simulate`](Self::simulate), also returning each step's excursion
+    /// beyond its ends when `sweep` is set (see [`super::sweep`]).
+    fn simulate_swept(
+        &self,
+        mode: usize,
+        x0: &[f64],
+        k0: usize,
+        k_end: usize,
+        rng: &mut Rng,
+        sweep: bool,
+    ) -> (Vec<f64>, Vec<f64>) {
         let n = x0.len();
         let mut out = Vec::with_capacity((k_end - k0 + 1) * n);
         let mut x = x0.to_vec();
         let mut y = vec![0.0; n];
         let mut u = vec![0.0; self.agent.input_dim()];
         let mut st = Stepper::new(self.agent, self.integrator);
+        let mut sw = Sweep::new(self.agent, sweep, k_end - k0);
         out.extend_from_slice(&x);
         for k in k0..k_end {
             let t = k as f64 * self.dt;
@@ -118,17 +135,22 @@ impl ModeReacher<'_> {
                 } else {
                     self.agent.control(mode, t, &y, &mut u);
                 }
+                sw.input_changed();
             }
+            sw.before(&x);
             st.advance(mode, t, self.dt, &mut x, &u);
+            sw.after(mode, t, self.dt, &x, &u);
             out.extend_from_slice(&x);
         }
-        out
+        (out, sw.out)
     }
 
     /// Simulate from `x0` over `k0..=k1` in `mode` with one observation
     /// error per control instant of the segment: at the `j`-th control instant
     /// the controller sees `ĥ(x) + errors[j]`. Rows are the state alone (the
-    /// errors are the sample's start, not carried along).
+    /// errors are the sample's start, not carried along); with `sweep`, also
+    /// each step's excursion beyond its ends.
+    #[allow(clippy::too_many_arguments)]
     fn simulate_errors(
         &self,
         mode: usize,
@@ -137,13 +159,15 @@ impl ModeReacher<'_> {
         k0: usize,
         k1: usize,
         seg_start: usize,
-    ) -> Vec<f64> {
+        sweep: bool,
+    ) -> (Vec<f64>, Vec<f64>) {
         let n = x0.len();
         let mut out = Vec::with_capacity((k1 - k0 + 1) * n);
         let mut x = x0.to_vec();
         let mut u = vec![0.0; self.agent.input_dim()];
         let mut y = vec![0.0; n];
         let mut st = Stepper::new(self.agent, self.integrator);
+        let mut sw = Sweep::new(self.agent, sweep, k1 - k0);
         let mut instant = 0;
         out.extend_from_slice(&x);
         for k in k0..k1 {
@@ -156,11 +180,14 @@ impl ModeReacher<'_> {
                 }
                 self.agent.control(mode, t, &y, &mut u);
                 instant += 1;
+                sw.input_changed();
             }
+            sw.before(&x);
             st.advance(mode, t, self.dt, &mut x, &u);
+            sw.after(mode, t, self.dt, &x, &u);
             out.extend_from_slice(&x);
         }
-        out
+        (out, sw.out)
     }
 
     /// The tube of `mode` from the box `init` at grid index `k0` to `k_end`.
@@ -206,16 +233,16 @@ impl ModeReacher<'_> {
         let n = init.dim();
         let mut rng = rng_for(seed, 0);
         let plan = dryvr::sample_plan(init, self.opts, &mut rng);
-        let traces: Vec<Vec<f64>> = plan
+        let (traces, sweeps): (Vec<Vec<f64>>, Vec<Vec<f64>>) = plan
             .points
             .par_iter()
             .enumerate()
             .map(|(i, p)| {
                 let mut r = rng_for(seed, 1 + i as u64);
-                self.simulate(mode, p, k0, k_end, &mut r)
+                self.simulate_swept(mode, p, k0, k_end, &mut r, true)
             })
-            .collect();
-        let (tube, diverged_at, _) = fit(&traces, &plan, init, n, k0, self.dt, self.opts);
+            .unzip();
+        let (tube, diverged_at, _) = fit(&traces, &sweeps, &plan, init, n, k0, self.dt, self.opts);
         Ok(ModeReach {
             tube,
             samples: plan.points.len(),
@@ -287,14 +314,18 @@ impl ModeReacher<'_> {
                     .collect();
                 let aug = BoxN::new(names, ivs)
                     .map_err(|e| ReachError::Invalid(format!("observation error box: {e}")))?;
-                let plan = dryvr::sample_plan(&aug, self.opts, &mut rng_for(seg_seed, attempt));
+                let mut rng = rng_for(seg_seed, attempt);
+                let mut plan = dryvr::sample_plan(&aug, self.opts, &mut rng);
+                if self.opts.designed_errors {
+                    adversary::add_designed(&mut plan, &x_box, &e_boxes[..m], self.opts, &mut rng);
+                }
                 simulations += plan.points.len();
-                let traces: Vec<Vec<f64>> = plan
+                let (traces, sweeps): (Vec<Vec<f64>>, Vec<Vec<f64>>) = plan
                     .points
                     .par_iter()
-                    .map(|p| self.simulate_errors(mode, &p[..n], &p[n..], ka, seg_end, k0))
-                    .collect();
-                let fit_out = fit(&traces, &plan, &aug, n, ka, self.dt, self.opts);
+                    .map(|p| self.simulate_errors(mode, &p[..n], &p[n..], ka, seg_end, k0, true))
+                    .unzip();
+                let fit_out = fit(&traces, &sweeps, &plan, &aug, n, ka, self.dt, self.opts);
                 let seg = &fit_out.0;
                 // One period needs no check; a diverged segment ends the tube.
                 if m == 1 || seg.is_empty() || fit_out.1.is_some() {
@@ -407,7 +438,7 @@ impl ModeReacher<'_> {
         let centre: Vec<f64> = x_box.iter().map(|iv| iv.mid()).collect();
         let zeros = vec![0.0; instants.len() * n];
         let last = *instants.last().unwrap_or(&ka);
-        let trace = self.simulate_errors(mode, &centre, &zeros, ka, last, k0);
+        let (trace, _) = self.simulate_errors(mode, &centre, &zeros, ka, last, k0, false);
         let row = n;
         let mut out = vec![first];
         for &k in &instants[1..] {
@@ -434,12 +465,40 @@ impl ModeReacher<'_> {
 /// A box as its lower and upper corners.
 type Corners = (Vec<f64>, Vec<f64>);
 
+/// Widen each of the first `steps` boxes (flat, `n` per box) by the largest
+/// sampled excursion between its instants, times [`EXCURSION_FACTOR`].
+fn widen_by_excursions(
+    lo: &mut [f64],
+    hi: &mut [f64],
+    sweeps: &[Vec<f64>],
+    n: usize,
+    steps: usize,
+) {
+    let mut up = vec![0.0f64; steps * n];
+    let mut down = vec![0.0f64; steps * n];
+    for sw in sweeps {
+        for k in 0..steps.min(sw.len() / (2 * n)) {
+            let row = &sw[2 * n * k..2 * n * (k + 1)];
+            for j in 0..n {
+                up[k * n + j] = up[k * n + j].max(row[j]);
+                down[k * n + j] = down[k * n + j].max(row[n + j]);
+            }
+        }
+    }
+    for i in 0..steps * n {
+        hi[i] += EXCURSION_FACTOR * up[i];
+        lo[i] -= EXCURSION_FACTOR * down[i];
+    }
+}
+
 /// Fit a tube to sampled traces of `n` state values per step (the plan's
 /// points may have more dimensions: observation errors); traces are cut
 /// before the first non-finite value. Also returns the grid index of
 /// divergence and, without divergence, the box reached at the last instant.
+#[allow(clippy::too_many_arguments)]
 fn fit(
     traces: &[Vec<f64>],
+    sweeps: &[Vec<f64>],
     plan: &SamplePlan,
     init: &BoxN,
     n: usize,
@@ -473,8 +532,18 @@ fn fit(
         traces
     };
     let starts: Vec<&[f64]> = plan.points.iter().map(Vec::as_slice).collect();
-    let df = dryvr::bloat_from(used, n, n, &starts, &init.radius(), &plan.axis_pairs, opts);
-    let (lo, hi) = dryvr::boxes(used, &df, n, n);
+    let df = dryvr::bloat_designed(
+        used,
+        n,
+        n,
+        &starts,
+        &init.radius(),
+        &plan.axis_pairs,
+        &plan.designed,
+        opts,
+    );
+    let (mut lo, mut hi) = dryvr::boxes(used, &df, n, n);
+    widen_by_excursions(&mut lo, &mut hi, sweeps, n, finite_steps - 1);
     for k in 0..finite_steps - 1 {
         let a = k * n;
         tube.push(&lo[a..a + n], &hi[a..a + n]);

@@ -62,6 +62,13 @@ pub struct DryvrOptions {
     pub segment_periods: usize,
     /// See `epsilon`.
     pub delta: Option<f64>,
+    /// Set-valued sensors: add designed observation-error sequences to each
+    /// segment's samples (constant and switching corners, block pairs; see
+    /// `reach::adversary`).
+    pub designed_errors: bool,
+    /// Set-valued sensors without axis samples: blocks of instants per
+    /// segment for the designed block pairs.
+    pub error_blocks: usize,
 }
 
 impl Default for DryvrOptions {
@@ -76,6 +83,8 @@ impl Default for DryvrOptions {
             epsilon: None,
             segment_periods: 20,
             delta: None,
+            designed_errors: true,
+            error_blocks: 10,
         }
     }
 }
@@ -93,6 +102,8 @@ impl DryvrOptions {
             epsilon: None,
             segment_periods: 20,
             delta: None,
+            designed_errors: true,
+            error_blocks: 10,
         }
     }
 
@@ -127,6 +138,9 @@ impl DryvrOptions {
         if self.segment_periods == 0 {
             return Err("segment_periods must be at least 1".into());
         }
+        if self.error_blocks == 0 {
+            return Err("error_blocks must be at least 1".into());
+        }
         if self.random_count() > MAX_RANDOM_SAMPLES {
             return Err(format!(
                 "epsilon and delta ask for {} random samples per tube; at most {MAX_RANDOM_SAMPLES} are allowed",
@@ -144,6 +158,29 @@ pub struct SamplePlan {
     pub points: Vec<Vec<f64>>,
     /// `(dimension, index of c + r e_i, index of c − r e_i)`.
     pub axis_pairs: Vec<(usize, usize, usize)>,
+    /// Designed observation-error sequences (set-valued sensors), if any.
+    pub designed: Designed,
+}
+
+/// Sample points of a set-valued reach that carry a designed observation-error
+/// sequence from the centre state (see `reach::adversary`): their effect is
+/// added to the state's in the sensitivity estimate (superposition).
+#[derive(Clone, Debug, Default)]
+pub struct Designed {
+    /// Number of leading dimensions that are the state (the rest are errors).
+    pub state_dims: usize,
+    /// `(index of +block, index of −block)`: one observed dimension's error
+    /// at its upper (lower) bound over one block of instants, centred elsewhere.
+    pub block_pairs: Vec<(usize, usize)>,
+    /// Indices of error sequences at corners of the error boxes (constant
+    /// sign patterns, and patterns that switch sign).
+    pub corners: Vec<usize>,
+}
+
+impl Designed {
+    fn contains(&self, i: usize) -> bool {
+        self.corners.contains(&i) || self.block_pairs.iter().any(|&(p, m)| p == i || m == i)
+    }
 }
 
 /// Choose the initial points for a box.
@@ -189,7 +226,11 @@ pub fn sample_plan(init: &BoxN, opts: &DryvrOptions, rng: &mut Rng) -> SamplePla
     for _ in 0..opts.random_count() {
         points.push(init.sample_uniform(rng));
     }
-    SamplePlan { points, axis_pairs }
+    SamplePlan {
+        points,
+        axis_pairs,
+        designed: Designed::default(),
+    }
 }
 
 /// Most random samples per tube that the (ε, δ) rule may ask for.
@@ -230,6 +271,37 @@ pub fn bloat_from(
     axis_pairs: &[(usize, usize, usize)],
     opts: &DryvrOptions,
 ) -> Vec<f64> {
+    bloat_designed(
+        traces,
+        n,
+        n_out,
+        starts,
+        radii,
+        axis_pairs,
+        &Designed::default(),
+        opts,
+    )
+}
+
+/// As [`bloat_from`], with designed observation-error samples: the bloat is
+/// the larger of the pairwise estimate and the sum of the state's
+/// sensitivity (its axis pairs, or the pairwise estimate over the other
+/// samples when there are none) and the error sequence's (the largest of:
+/// the error axis pairs summed, the designed block pairs summed, the designed
+/// corners' distance from the centre). For a linear loop the sum is the exact
+/// worst case over the state box and every error sequence that is constant
+/// on the blocks (or on each instant, with error axis pairs).
+#[allow(clippy::too_many_arguments)]
+pub fn bloat_designed(
+    traces: &[Vec<f64>],
+    n: usize,
+    n_out: usize,
+    starts: &[&[f64]],
+    radii: &[f64],
+    axis_pairs: &[(usize, usize, usize)],
+    designed: &Designed,
+    opts: &DryvrOptions,
+) -> Vec<f64> {
     let steps = traces[0].len() / n;
     let rho: Vec<f64> = radii
         .iter()
@@ -244,6 +316,18 @@ pub fn bloat_from(
         }
         v
     };
+    let is_designed: Vec<bool> = (0..traces.len()).map(|i| designed.contains(i)).collect();
+    let any_designed = is_designed.iter().any(|&d| d);
+    let state_axis = axis_pairs
+        .iter()
+        .any(|&(d, ..)| !any_designed || d < designed.state_dims);
+    // The pairwise estimate over the samples that are not designed, when it
+    // stands in for the state's sensitivity.
+    let mut plain = if any_designed && !state_axis {
+        Some(vec![0.0; steps * n_out])
+    } else {
+        None
+    };
     let all_pairs = traces.len() <= ALL_PAIRS_LIMIT;
     // Pairwise estimate.
     for a in 0..traces.len() {
@@ -251,6 +335,11 @@ pub fn bloat_from(
             if !all_pairs && is_axis[a] && is_axis[b] {
                 continue;
             }
+            // Two designed sequences: their effect is in the superposition term.
+            if is_designed[a] && is_designed[b] {
+                continue;
+            }
+            let both_plain = !is_designed[a] && !is_designed[b];
             let (ta, tb) = (&traces[a], &traces[b]);
             let cheb = starts[a]
                 .iter()
@@ -262,19 +351,27 @@ pub fn bloat_from(
             let inv = 1.0 / cheb;
             for k in 1..steps {
                 let (ra, rb) = (&ta[k * n..k * n + n_out], &tb[k * n..k * n + n_out]);
-                for ((d, xa), xb) in df[k * n_out..(k + 1) * n_out].iter_mut().zip(ra).zip(rb) {
+                for (j, (xa, xb)) in ra.iter().zip(rb).enumerate() {
                     let v = (xa - xb).abs() * inv;
+                    let d = &mut df[k * n_out + j];
                     if v > *d {
                         *d = v;
+                    }
+                    if let (true, Some(pl)) = (both_plain, plain.as_mut()) {
+                        let d = &mut pl[k * n_out + j];
+                        if v > *d {
+                            *d = v;
+                        }
                     }
                 }
             }
         }
     }
-    // Sensitivity-matrix estimate.
-    if !axis_pairs.is_empty() {
+    // Sensitivity-matrix estimate: half the spread of each axis pair, summed
+    // (state axes and error axes apart when error sequences are designed).
+    let half_spread = |pairs: &mut dyn Iterator<Item = (usize, usize)>| -> Vec<f64> {
         let mut sum = vec![0.0; steps * n_out];
-        for &(_, p, m) in axis_pairs {
+        for (p, m) in pairs {
             for k in 1..steps {
                 let (rp, rm) = (
                     &traces[p][k * n..k * n + n_out],
@@ -285,8 +382,45 @@ pub fn bloat_from(
                 }
             }
         }
-        for (d, s) in df.iter_mut().zip(&sum) {
-            *d = d.max(*s);
+        sum
+    };
+    if !any_designed {
+        if !axis_pairs.is_empty() {
+            let sum = half_spread(&mut axis_pairs.iter().map(|&(_, p, m)| (p, m)));
+            for (d, s) in df.iter_mut().zip(&sum) {
+                *d = d.max(*s);
+            }
+        }
+    } else {
+        let sd = designed.state_dims;
+        let state = match plain {
+            Some(pl) => pl,
+            None => half_spread(
+                &mut axis_pairs
+                    .iter()
+                    .filter(|&&(d, ..)| d < sd)
+                    .map(|&(_, p, m)| (p, m)),
+            ),
+        };
+        let err_axis = half_spread(
+            &mut axis_pairs
+                .iter()
+                .filter(|&&(d, ..)| d >= sd)
+                .map(|&(_, p, m)| (p, m)),
+        );
+        let err_block = half_spread(&mut designed.block_pairs.iter().copied());
+        let centre = &traces[0];
+        for k in 1..steps {
+            for j in 0..n_out {
+                let i = k * n_out + j;
+                let corner = designed
+                    .corners
+                    .iter()
+                    .map(|&c| (traces[c][k * n + j] - centre[k * n + j]).abs())
+                    .fold(0.0, f64::max);
+                let err = err_axis[i].max(err_block[i]).max(corner);
+                df[i] = df[i].max(state[i] + err);
+            }
         }
     }
     // The initial set is known exactly.

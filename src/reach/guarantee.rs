@@ -18,16 +18,23 @@ pub enum Guarantee {
         method: String,
         /// Simulations per tube (the smallest, when tubes differ).
         samples: usize,
-        /// Uniformly random samples among them (the PAC-style argument rests on these).
+        /// Uniformly random samples among them.
         random_samples: usize,
-        /// The ε the random sample count was derived from, if any.
+        /// The bound on the probability the statement is about (e.g. that a
+        /// fresh random run leaves the tubes), if any.
         #[serde(skip_serializing_if = "Option::is_none")]
         epsilon: Option<f64>,
-        /// The δ the random sample count was derived from, if any.
+        /// One minus the confidence of that bound, if any.
         #[serde(skip_serializing_if = "Option::is_none")]
         delta: Option<f64>,
         /// Number of tubes computed.
         tubes: usize,
+        /// Fresh runs (not used to build anything) the bound rests on; 0 when none.
+        #[serde(default)]
+        fresh_runs: usize,
+        /// The distribution those runs were drawn from, in words.
+        #[serde(default, skip_serializing_if = "String::is_empty")]
+        distribution: String,
         /// The statement, in words.
         statement: String,
     },

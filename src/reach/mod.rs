@@ -1,11 +1,13 @@
 //! Reachability: integrators, traces, DryVR discrepancy, tubes, the
 //! sampled-data closed loop and requirement checks.
 
+pub mod adversary;
 pub mod closed_loop;
 pub mod dryvr;
 mod guarantee;
 pub mod integrate;
 pub mod requirement;
+pub mod sweep;
 mod tube;
 
 pub use closed_loop::{BoxPredicate, ModeReach, ModeReacher};

@@ -14,12 +14,14 @@ mod noisy;
 mod observer;
 mod recorder;
 pub mod render;
+mod scripted;
 
 pub use contract::ContractSensor;
 pub use ideal::Ideal;
 pub use noisy::NoisyBox;
 pub use observer::ObserverSensor;
 pub use recorder::{Record, Recorder};
+pub use scripted::{scriptable_dims, ErrorScript, Scripted, INSIDE};
 
 use thiserror::Error;
 

@@ -39,8 +39,10 @@ pub use convergence::{convergence, Convergence, Stage};
 pub use experiment::{validate_runs, CheckedRun, Validation, ValidationOptions};
 pub use grid::{Cell, EnvGrid};
 
-use super::verify::{dryvr_guarantee, path_id, widest, Partition};
-use super::Verdict;
+use super::falsify::{falsify_in, FalsifyOptions};
+use super::fresh::{validate_fresh, FreshReport, FreshRuns};
+use super::verify::{dryvr_guarantee, has_set_valued_sensor, path_id, widest, Partition};
+use super::{Counterexample, Verdict, VerifyOptions};
 use crate::contracts::{learn, Conformance, Contract, ContractError, Dataset};
 use crate::expr::Truth;
 use crate::geom::{mix, BoxN};
@@ -70,6 +72,13 @@ pub struct DarepcOptions {
     /// The reach method (the scenario's `verify` settings).
     #[serde(skip)]
     pub dryvr: DryvrOptions,
+    /// Simulations of the adversarial search (initial states and observation
+    /// errors inside M) run on a partition before it is proved (0: none).
+    #[serde(skip)]
+    pub attack_budget: usize,
+    /// The fresh-run validation of the final tubes.
+    #[serde(skip)]
+    pub fresh: FreshRuns,
 }
 
 impl Default for DarepcOptions {
@@ -83,6 +92,8 @@ impl Default for DarepcOptions {
             validation: 5000,
             runs: ValidationOptions::default(),
             dryvr: DryvrOptions::default(),
+            attack_budget: VerifyOptions::default().attack_budget,
+            fresh: FreshRuns::default(),
         }
     }
 }
@@ -116,7 +127,10 @@ impl DarepcOptions {
         }
         self.dryvr
             .validate()
-            .map_err(|m| ContractError::invalid("verify", m))
+            .map_err(|m| ContractError::invalid("verify", m))?;
+        self.fresh
+            .validate()
+            .map_err(|m| ContractError::invalid("verify.fresh", m))
     }
 }
 
@@ -160,6 +174,11 @@ pub struct SetCounterexample {
     pub cells: Vec<usize>,
     /// Start of the first tube box entirely outside R.
     pub time: Option<f64>,
+    /// A concrete run from X_c whose observations all lie in M(x) (its
+    /// error sequence recorded) and which violates R, when the refutation
+    /// is such a run rather than a tube entirely outside R.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<Counterexample>,
 }
 
 /// The environment part of the result.
@@ -264,6 +283,8 @@ enum Outcome {
     Proved(ReachTree),
     Outside(ReachTree, Option<f64>),
     Unknown(Option<ReachTree>, String),
+    /// The tubes satisfy R, but a run conforming to M violates it.
+    Conforming(ReachTree, Box<Counterexample>),
 }
 
 /// The learning state: the grid, the data and the current contract.
@@ -381,7 +402,15 @@ pub fn darepc(
             stats.reach_s += t.elapsed().as_secs_f64();
             stats.reach_trees += 1;
             let name = display_path(&p.path);
+            // A run conforming to M that violates R: refined like a failed check.
+            let (out, conforming) = match out {
+                Outcome::Conforming(tree, c) => {
+                    (Outcome::Unknown(Some(tree), conforming_reason(&c)), Some(c))
+                }
+                o => (o, None),
+            };
             match out {
+                Outcome::Conforming(..) => unreachable!("mapped above"),
                 Outcome::Proved(tree) => {
                     steps.push(step(
                         &learner,
@@ -409,6 +438,25 @@ pub fn darepc(
                     let split =
                         widest(&p.init, &scale).filter(|_| p.path.len() < opts.max_refinements);
                     let Some((a, i)) = split else {
+                        if let Some(c) = conforming {
+                            // At the bound, the conforming run refutes X_c under M.
+                            let tree = tree.expect("a conforming run comes with its tree");
+                            let time = c.run.violation_time;
+                            let (_, mut sc, mut part) = refute(p, tree, time, &learner.grid, "");
+                            part.reason = format!(
+                                "{reason} (refinement bound {} reached)",
+                                opts.max_refinements
+                            );
+                            (hooks.log)(&format!(
+                                "partition {name}: counterexample ({})",
+                                part.reason
+                            ));
+                            steps.push(step(&learner, &part.path, "unsafe", part.reason.clone()));
+                            sc.run = Some(*c);
+                            counterexample = Some(sc);
+                            refuted = Some(part);
+                            break 'outer;
+                        }
                         let reason = format!(
                             "{reason} (refinement bound {} reached)",
                             opts.max_refinements
@@ -532,6 +580,14 @@ pub fn darepc(
                             outside = Some((k, tree, time));
                         }
                     }
+                    Outcome::Conforming(tree, c) => {
+                        unresolved[k].0.tree = Some(tree);
+                        unresolved[k].0.reason = format!(
+                            "{} with the final contract (refinement bound {} reached)",
+                            conforming_reason(&c),
+                            opts.max_refinements
+                        );
+                    }
                     Outcome::Unknown(tree, why) => {
                         if tree.is_some() {
                             unresolved[k].0.tree = tree;
@@ -642,13 +698,14 @@ pub fn darepc(
     let validation = contract.conformance(&fresh)?;
     contract.validation = Some(validation.clone());
     learner.grid.record(data, &contract);
-    let verdict = if counterexample.is_some() {
+    let mut verdict = if counterexample.is_some() {
         Verdict::Unsafe
     } else if unresolved.is_empty() {
         Verdict::Safe
     } else {
         Verdict::Unknown
     };
+    let final_scenario = with_contract(scn, perception, &learner.contract);
     let last = learner.version;
     let mut partitions: Vec<Partition> = proved
         .into_iter()
@@ -680,7 +737,30 @@ pub fn darepc(
         .iter()
         .filter_map(|p| p.tree.as_ref().map(|t| t.tubes))
         .sum();
-    let guarantee = guarantee(verdict, &partitions, &contract, &validation, opts, tubes);
+    // The tubes come from their own samples: validate them on fresh runs under M.
+    let mut fresh = None;
+    if verdict == Verdict::Safe {
+        let f = validate_fresh(
+            &final_scenario,
+            &partitions,
+            &opts.fresh,
+            mix(scn.seed, 0xF2E5),
+        );
+        if let Some(why) = &f.escape {
+            (hooks.log)(&format!("fresh-run validation failed: {why}"));
+            verdict = Verdict::Unknown;
+        }
+        fresh = Some(f);
+    }
+    let guarantee = guarantee(
+        verdict,
+        &partitions,
+        &contract,
+        &validation,
+        opts,
+        tubes,
+        fresh.as_ref(),
+    );
     let g = &learner.grid;
     let environment = EnvironmentResult {
         bounds: g.environment().bounds.clone(),
@@ -813,6 +893,13 @@ fn refine_mask(
     Ok(mask)
 }
 
+/// `scn` with the observed agent's sensor replaced by the contract.
+fn with_contract(scn: &Scenario, perception: &Perception, contract: &Arc<Contract>) -> Scenario {
+    let mut s = scn.clone();
+    s.agents[perception.agent].sensor = Arc::new(ContractSensor::new(contract.clone()));
+    s
+}
+
 fn analyse(
     scn: &Scenario,
     perception: &Perception,
@@ -820,19 +907,30 @@ fn analyse(
     p: &Pending,
     opts: &DarepcOptions,
 ) -> Outcome {
-    let mut s = scn.clone();
-    s.agents[perception.agent].sensor = Arc::new(ContractSensor::new(contract.clone()));
-    let tree = match reach_tree(&s, &p.init, &opts.dryvr, mix(scn.seed, path_id(&p.path))) {
+    let s = with_contract(scn, perception, contract);
+    let seed = mix(scn.seed, path_id(&p.path));
+    let tree = match reach_tree(&s, &p.init, &opts.dryvr, seed) {
         Ok(t) => t,
         Err(e) => return Outcome::Unknown(None, format!("the reach failed: {e}")),
     };
     match tree.check() {
-        Truth::True => Outcome::Proved(tree),
+        Truth::True => {
+            // Before calling it proved, try to break it with perception inside M.
+            if let Some(c) = attack(&s, p, opts, seed) {
+                return Outcome::Conforming(tree, c);
+            }
+            Outcome::Proved(tree)
+        }
         Truth::False => {
             let time = outside_time(&tree);
             Outcome::Outside(tree, time)
         }
         Truth::Unknown => {
+            // A run conforming to M that violates R is the evidence to keep
+            // should the refinement bound be reached.
+            if let Some(c) = attack(&s, p, opts, seed) {
+                return Outcome::Conforming(tree, c);
+            }
             let reason = match &tree.incomplete {
                 Some(why) => format!("the reach tree is incomplete: {why}"),
                 None => "some tube boxes are partly outside R".to_string(),
@@ -840,6 +938,35 @@ fn analyse(
             Outcome::Unknown(Some(tree), reason)
         }
     }
+}
+
+/// The adversarial search on a partition with the contract sensor: a
+/// confirmed run whose observations all lie in M(x) and which violates R.
+fn attack(
+    s: &Scenario,
+    p: &Pending,
+    opts: &DarepcOptions,
+    seed: u64,
+) -> Option<Box<Counterexample>> {
+    if opts.attack_budget == 0 || !has_set_valued_sensor(s, &p.init) {
+        return None;
+    }
+    let attack = FalsifyOptions {
+        budget: opts.attack_budget,
+        ..FalsifyOptions::default()
+    };
+    falsify_in(s, &p.init, &attack, mix(seed, 0xA77AC))
+        .counterexample
+        .map(Box::new)
+}
+
+/// Why a conforming run refutes a partition, in words.
+fn conforming_reason(c: &Counterexample) -> String {
+    format!(
+        "a run whose observations all lie in M(x) violates R at t = {} (robustness {:.3e}; its error sequence is recorded)",
+        c.run.violation_time.unwrap_or(f64::NAN),
+        c.run.robustness
+    )
 }
 
 /// The counterexample ⟨X_c, Ẽ⟩ of partition `p` whose `tree` leaves R entirely from `time`:
@@ -860,6 +987,7 @@ fn refute(
         init: p.init.clone(),
         cells: kept_indices(grid),
         time,
+        run: None,
     };
     let part = Partition {
         depth: p.path.len(),
@@ -904,6 +1032,7 @@ fn guarantee(
     validation: &Conformance,
     opts: &DarepcOptions,
     tubes: usize,
+    fresh: Option<&FreshReport>,
 ) -> Guarantee {
     let pc = format!(
         "the contract M over the kept environments Ẽ held on {:.2} % of {} fresh samples drawn uniformly over Ẽ, so its true conformance there is >= {:.2} % with confidence {} % ({}); it was calibrated to {:.2} % on its {} training samples (Proposition 2 read on them gives >= {:.2} %, an optimistic figure: M was fitted and Ẽ chosen on those samples)",
@@ -916,17 +1045,23 @@ fn guarantee(
         contract.training.samples,
         100.0 * contract.training.lower_bound,
     );
-    match verdict {
-        Verdict::Safe => {
+    let samples = partitions
+        .iter()
+        .filter_map(|p| p.tree.as_ref().map(|t| t.samples))
+        .min()
+        .unwrap_or(0);
+    match (verdict, fresh) {
+        (Verdict::Safe, Some(fresh)) => {
             let Guarantee::Probabilistic {
-                method: _,
                 samples,
                 random_samples,
                 epsilon,
                 delta,
-                tubes: _,
+                fresh_runs,
+                distribution,
                 statement,
-            } = dryvr_guarantee(partitions, &opts.dryvr, tubes)
+                ..
+            } = dryvr_guarantee(partitions, &opts.dryvr, tubes, fresh)
             else {
                 unreachable!("a DryVR guarantee is probabilistic")
             };
@@ -937,31 +1072,37 @@ fn guarantee(
                 epsilon,
                 delta,
                 tubes,
+                fresh_runs,
+                distribution,
                 statement: format!(
-                    "every partition's reach tubes, computed with one contract sensor M, satisfy R: a run from X0 under an environment of Ẽ satisfies R if every observation along it lies in M(x) and the tubes hold ({statement}); {pc}. Conformance is per observation over the sampling distribution, not per run"
+                    "every partition's reach tubes, computed with one contract sensor M, satisfy R, and an adversarial search of {} runs per partition (observation errors inside M) found no violation: a run from X0 under an environment of Ẽ satisfies R if every observation along it lies in M(x) and the tubes hold; for the tubes, under M: {statement}; {pc}. Conformance is per observation over the sampling distribution, not per run",
+                    opts.attack_budget
                 ),
             }
         }
-        Verdict::Unsafe => Guarantee::Probabilistic {
+        (Verdict::Unsafe, _) => Guarantee::Probabilistic {
             method: "darepc".into(),
-            samples: partitions
-                .iter()
-                .filter_map(|p| p.tree.as_ref().map(|t| t.samples))
-                .min()
-                .unwrap_or(0),
+            samples,
             random_samples: opts.dryvr.random_count(),
-            epsilon: opts.dryvr.epsilon,
-            delta: opts.dryvr.delta,
+            epsilon: None,
+            delta: None,
             tubes,
+            fresh_runs: 0,
+            distribution: String::new(),
             statement: format!(
-                "with the contract sensor M, the tube of X_c lies entirely outside R at some time: every run from X_c whose observations lie in M(x) violates R (if the tubes hold); {pc}. This is a candidate: simulate the real observer from X_c under Ẽ to confirm it"
+                "with the contract sensor M, X_c is refuted: either its tube lies entirely outside R at some time (every run from X_c whose observations lie in M(x) violates R, if the tubes hold), or a concrete run from X_c whose every observation lies in M(x) violates R (its error sequence is recorded); {pc}. This is a counterexample under M, a candidate for the real observer: simulate it from X_c under Ẽ to confirm it"
             ),
         },
-        Verdict::Unknown => Guarantee::None {
-            reason: format!(
-                "some partitions were still neither proved nor refuted after {} bisections",
-                opts.max_refinements
-            ),
+        (Verdict::Safe, None) | (Verdict::Unknown, _) => Guarantee::None {
+            reason: match fresh.and_then(|f| f.escape.as_ref()) {
+                Some(why) => format!(
+                    "every partition's tubes satisfy R with M, but the tubes fail their validation on fresh runs under M: {why}"
+                ),
+                None => format!(
+                    "some partitions were still neither proved nor refuted after {} bisections",
+                    opts.max_refinements
+                ),
+            },
         },
     }
 }
