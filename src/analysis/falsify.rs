@@ -20,7 +20,7 @@
 //!
 //! The objective is the run's robustness, the signed distance to violation
 //! minimised over the trace. A violating run is re-validated by a tighter
-//! integration ([`confirm`](super::confirm)) before it is reported; a run
+//! integration ([`confirm`](super::confirm())) before it is reported; a run
 //! that diverges (a non-finite state) is never a counterexample.
 
 use std::sync::Arc;

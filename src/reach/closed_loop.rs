@@ -139,7 +139,7 @@ impl ModeReacher<'_> {
             }
             sw.before(&x);
             st.advance(mode, t, self.dt, &mut x, &u);
-            sw.after(mode, t, self.dt, &x, &u);
+            sw.after(mode, t, self.dt, &x, &u, st.end_slope());
             out.extend_from_slice(&x);
         }
         (out, sw.out)
@@ -184,7 +184,7 @@ impl ModeReacher<'_> {
             }
             sw.before(&x);
             st.advance(mode, t, self.dt, &mut x, &u);
-            sw.after(mode, t, self.dt, &x, &u);
+            sw.after(mode, t, self.dt, &x, &u, st.end_slope());
             out.extend_from_slice(&x);
         }
         (out, sw.out)

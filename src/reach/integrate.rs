@@ -71,6 +71,9 @@ pub struct Stepper<'a> {
     next: Vec<f64>,
     /// Last accepted RK45 step, reused as the next trial step.
     h_last: f64,
+    /// The last `advance` was an RK45 step that succeeded: `k[0]` holds the
+    /// derivative at its end (first-same-as-last).
+    fsal: bool,
 }
 
 const C: [f64; 6] = [0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
@@ -122,12 +125,14 @@ impl<'a> Stepper<'a> {
             tmp: vec![0.0; n],
             next: vec![0.0; n],
             h_last: f64::INFINITY,
+            fsal: false,
         }
     }
 
     /// Advance `x` from `t` to `t + dt` in `mode` with input `u` held.
     /// On failure (step size collapse or a non-finite state) `x` is filled with NaN.
     pub fn advance(&mut self, mode: usize, t: f64, dt: f64, x: &mut [f64], u: &[f64]) {
+        self.fsal = false;
         match self.agent.time_model() {
             TimeModel::Discrete => {
                 self.agent.step(mode, t, x, u, dt, &mut self.next);
@@ -140,12 +145,22 @@ impl<'a> Stepper<'a> {
                         self.rk4(mode, t + s as f64 * h, h, x, u);
                     }
                 }
-                Integrator::Rk45 { rtol, atol } => self.rk45(mode, t, dt, x, u, rtol, atol),
+                Integrator::Rk45 { rtol, atol } => {
+                    self.rk45(mode, t, dt, x, u, rtol, atol);
+                    self.fsal = true;
+                }
             },
         }
         if x.iter().any(|v| !v.is_finite()) {
             x.fill(f64::NAN);
+            self.fsal = false;
         }
+    }
+
+    /// The derivative at the end of the last step, under its input, when the
+    /// integrator computed it anyway (RK45's first-same-as-last stage).
+    pub fn end_slope(&self) -> Option<&[f64]> {
+        self.fsal.then_some(self.k[0].as_slice())
     }
 
     fn rk4(&mut self, mode: usize, t: f64, h: f64, x: &mut [f64], u: &[f64]) {

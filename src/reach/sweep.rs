@@ -118,8 +118,17 @@ impl<'a> Sweep<'a> {
         }
     }
 
-    /// The state `x` at the end of the step from `t` of length `dt` under `u`.
-    pub fn after(&mut self, mode: usize, t: f64, dt: f64, x: &[f64], u: &[f64]) {
+    /// The state `x` at the end of the step from `t` of length `dt` under
+    /// `u`; `end_slope` is the derivative there if the integrator has it.
+    pub fn after(
+        &mut self,
+        mode: usize,
+        t: f64,
+        dt: f64,
+        x: &[f64],
+        u: &[f64],
+        end_slope: Option<&[f64]>,
+    ) {
         if !self.on {
             return;
         }
@@ -127,7 +136,10 @@ impl<'a> Sweep<'a> {
         if !self.valid {
             self.agent.derivative(mode, t, &self.xa, u, &mut self.fa);
         }
-        self.agent.derivative(mode, t + dt, x, u, &mut self.fb);
+        match end_slope {
+            Some(f) if f.len() == n => self.fb.copy_from_slice(f),
+            _ => self.agent.derivative(mode, t + dt, x, u, &mut self.fb),
+        }
         let at = self.out.len();
         self.out.resize(at + 2 * n, 0.0);
         for (j, &b) in x.iter().enumerate() {
