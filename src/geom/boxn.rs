@@ -16,6 +16,7 @@ pub struct BoxN {
 }
 
 #[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct BoxRepr {
     names: Vec<String>,
     lo: Vec<f64>,
@@ -35,17 +36,27 @@ impl From<BoxN> for BoxRepr {
 impl TryFrom<BoxRepr> for BoxN {
     type Error = GeomError;
     fn try_from(r: BoxRepr) -> Result<Self, GeomError> {
-        if r.lo.len() != r.names.len() || r.hi.len() != r.names.len() {
-            return Err(GeomError::WrongLength {
-                expected: r.names.len(),
-                got: r.lo.len().min(r.hi.len()),
-            });
+        for side in [&r.lo, &r.hi] {
+            if side.len() != r.names.len() {
+                return Err(GeomError::WrongLength {
+                    expected: r.names.len(),
+                    got: side.len(),
+                });
+            }
         }
         let ivs =
             r.lo.iter()
                 .zip(&r.hi)
                 .map(|(&l, &h)| Interval::new(l, h))
                 .collect::<Result<Vec<_>, _>>()?;
+        // Read from a file (JSON has no infinities): a width that overflows
+        // is an error, not a box that breaks sampling later.
+        if let Some(iv) = ivs.iter().find(|iv| !iv.is_bounded()) {
+            return Err(GeomError::Unbounded {
+                lo: iv.lo,
+                hi: iv.hi,
+            });
+        }
         BoxN::new(r.names, ivs)
     }
 }
@@ -240,15 +251,30 @@ impl BoxN {
         best
     }
 
-    /// A uniformly random point.
+    /// The index of the first dimension that is not bounded (a bound or the
+    /// width `hi - lo` is not finite), if any.
+    pub fn first_unbounded(&self) -> Option<usize> {
+        self.ivs.iter().position(|iv| !iv.is_bounded())
+    }
+
+    /// A uniformly random point. A dimension of a huge width (above 1e300,
+    /// or one that overflows, as for bounds of ±1e308) never panics: finite
+    /// bounds are mixed as `lo (1 − u) + hi u`, an infinite side gives the midpoint.
     pub fn sample_uniform(&self, rng: &mut Rng) -> Vec<f64> {
         self.ivs
             .iter()
             .map(|i| {
-                if i.width() > 0.0 {
+                let w = i.width();
+                // `random_range` fails (panics) where its scale overflows.
+                if w > 0.0 && w <= 1e300 {
                     rng.random_range(i.lo..=i.hi)
-                } else {
+                } else if i.is_nan() || w.is_nan() || w <= 0.0 {
                     i.lo
+                } else if i.lo.is_finite() && i.hi.is_finite() {
+                    let u: f64 = rng.random();
+                    (i.lo * (1.0 - u) + i.hi * u).clamp(i.lo, i.hi)
+                } else {
+                    i.mid()
                 }
             })
             .collect()
@@ -259,7 +285,15 @@ impl BoxN {
         self.ivs
             .iter()
             .zip(u)
-            .map(|(i, &s)| i.lo + s.clamp(0.0, 1.0) * i.width())
+            .map(|(i, &s)| {
+                let s = s.clamp(0.0, 1.0);
+                let w = i.width();
+                if w.is_finite() || !(i.lo.is_finite() && i.hi.is_finite()) {
+                    i.lo + s * w
+                } else {
+                    (i.lo * (1.0 - s) + i.hi * s).clamp(i.lo, i.hi)
+                }
+            })
             .collect()
     }
 
@@ -334,11 +368,41 @@ mod tests {
     }
 
     #[test]
+    fn huge_bounds_sample_and_bisect_without_panicking() {
+        let bx = BoxN::from_bounds(&[
+            ("x", -1e308, 1e308),
+            ("y", f64::MAX, f64::MAX),
+            ("z", -8.9e307, 8.9e307),
+        ])
+        .unwrap();
+        assert_eq!(bx.first_unbounded(), Some(0));
+        let mut rng = rng_for(3, 0);
+        for _ in 0..50 {
+            let p = bx.sample_uniform(&mut rng);
+            assert!(bx.contains_point(&p), "{p:?}");
+        }
+        assert_eq!(bx.centre(), vec![0.0, f64::MAX, 0.0]);
+        assert!(bx.radius()[0].is_finite());
+        let (l, u) = bx.bisect(0);
+        assert_eq!(l.get(0).hi, 0.0);
+        assert_eq!(u.get(0).lo, 0.0);
+        assert!(bx.contains_point(&bx.at_unit(&[0.75, 0.5, 1.0])));
+        let inf = BoxN::from_bounds(&[("x", f64::NEG_INFINITY, 1.0)]).unwrap();
+        assert_eq!(inf.sample_uniform(&mut rng), vec![1.0]);
+        assert_eq!(b().first_unbounded(), None);
+    }
+
+    #[test]
     fn serde_roundtrip_and_validation() {
         let s = serde_json::to_string(&b()).unwrap();
         let back: BoxN = serde_json::from_str(&s).unwrap();
         assert_eq!(back, b());
         let bad = r#"{"names":["x"],"lo":[1.0],"hi":[0.0]}"#;
         assert!(serde_json::from_str::<BoxN>(bad).is_err());
+        let wide = r#"{"names":["x"],"lo":[-1e308],"hi":[1e308]}"#;
+        let e = serde_json::from_str::<BoxN>(wide).unwrap_err().to_string();
+        assert!(e.contains("overflows"), "{e}");
+        let extra = r#"{"names":["x"],"lo":[0.0],"hi":[1.0],"mid":[0.5]}"#;
+        assert!(serde_json::from_str::<BoxN>(extra).is_err());
     }
 }

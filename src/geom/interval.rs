@@ -104,12 +104,30 @@ impl Interval {
                 self.lo
             };
         }
-        0.5 * (self.lo + self.hi)
+        let sum = self.lo + self.hi;
+        if sum.is_finite() {
+            0.5 * sum
+        } else {
+            // Finite bounds whose sum overflows (e.g. ±1e308): halve first.
+            0.5 * self.lo + 0.5 * self.hi
+        }
     }
 
     /// Radius (half the width).
     pub fn rad(&self) -> f64 {
-        0.5 * (self.hi - self.lo)
+        let w = self.hi - self.lo;
+        if w.is_finite() || !(self.lo.is_finite() && self.hi.is_finite()) {
+            0.5 * w
+        } else {
+            // Finite bounds whose width overflows: halve first.
+            0.5 * self.hi - 0.5 * self.lo
+        }
+    }
+
+    /// True when both bounds are finite and so is the width `hi - lo`
+    /// (bounds such as ±1e308 are finite, but their width overflows).
+    pub fn is_bounded(&self) -> bool {
+        self.lo.is_finite() && self.hi.is_finite() && self.width().is_finite()
     }
 
     /// Whether `x` lies in the interval.

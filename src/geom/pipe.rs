@@ -44,6 +44,11 @@ pub struct Pipe {
 /// Margin for parry3d's iterative distances before a box counts as disjoint.
 const MARGIN: f64 = 1e-7;
 
+/// Largest coordinate (m) of the pipe's geometry, and of a box the checks
+/// look at: parry3d's iterative queries need moderate magnitudes (a box
+/// beyond it is `Unknown`, which is always sound).
+const MAX_COORD: f64 = 1e9;
+
 fn seg_dist(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> f64 {
     let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
     let ap = [p[0] - a[0], p[1] - a[1], p[2] - a[2]];
@@ -111,17 +116,31 @@ impl Pipe {
         if !(self.radius.is_finite() && self.radius > 0.0) {
             return Err(format!("radius must be positive, got {}", self.radius));
         }
-        let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
+        if self.radius > MAX_COORD {
+            return Err(format!(
+                "radius must be at most {} m, got {}",
+                super::num(MAX_COORD),
+                super::num(self.radius)
+            ));
+        }
+        let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite() && x.abs() <= MAX_COORD);
         if !self.path.iter().all(finite) {
-            return Err("path points must be finite".into());
+            return Err(format!(
+                "path points must be finite, within ±{} m",
+                super::num(MAX_COORD)
+            ));
         }
         for (i, o) in self.obstacles.iter().enumerate() {
             if !finite(&o.centre)
                 || !o.yaw.is_finite()
-                || !o.half.iter().all(|h| h.is_finite() && *h > 0.0)
+                || !o
+                    .half
+                    .iter()
+                    .all(|h| h.is_finite() && *h > 0.0 && *h <= MAX_COORD)
             {
                 return Err(format!(
-                    "obstacles[{i}]: needs a finite centre and yaw and positive half-extents"
+                    "obstacles[{i}]: needs a finite centre (within ±{0} m), a finite yaw and positive half-extents (at most {0} m)",
+                    super::num(MAX_COORD)
                 ));
             }
         }
@@ -183,7 +202,11 @@ impl Pipe {
 
     /// The requirement on a box: `True` if every point satisfies it, `False` if none does.
     pub fn box_truth(&self, lo: [f64; 3], hi: [f64; 3]) -> Truth {
-        if lo.iter().chain(&hi).any(|v| !v.is_finite()) {
+        if lo
+            .iter()
+            .chain(&hi)
+            .any(|v| !(v.is_finite() && v.abs() <= MAX_COORD))
+        {
             return Truth::Unknown;
         }
         let (pos, cube) = as_cuboid(lo, hi);
