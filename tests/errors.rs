@@ -71,6 +71,74 @@ fn bad_grid() {
 }
 
 #[test]
+fn step_counts_are_bounded_before_anything_is_allocated() {
+    let e = err(base().horizon(1e9).dt(1.0));
+    assert!(
+        e.starts_with("horizon: 1e9 s at dt = 1 s is 1e9 steps; at most 1e6 steps are allowed"),
+        "{e}"
+    );
+    assert!(e.contains("raise dt or shorten the horizon"), "{e}");
+    // Step counts that saturate a usize, or overflow f64, are errors too.
+    for (h, dt) in [
+        (18446744073709551616.0, 1.0),
+        (1e308, 1.0),
+        (1e18, 1.0),
+        (4294967296.0, 1.0),
+        (1e9, 1e-9),
+        (1.0, 1e-300),
+        (f64::MAX, f64::MIN_POSITIVE),
+    ] {
+        let e = err(base().horizon(h).dt(dt));
+        assert!(
+            e.starts_with("horizon:") && e.contains("at most 1e6"),
+            "{e}"
+        );
+        assert!(e.len() < 400, "{e}");
+    }
+    // The limit itself is fine.
+    let s = base().horizon(1e4).dt(0.01).build().unwrap();
+    assert_eq!(s.steps(), Scenario::MAX_STEPS);
+    // So is a tiny grid.
+    assert_eq!(
+        base().horizon(1e-300).dt(1e-300).build().unwrap().steps(),
+        1
+    );
+}
+
+#[test]
+fn boxes_whose_width_overflows_are_refused_by_name() {
+    let wide = BoxN::from_bounds(&[("x", -1e308, 1e308), ("y", 2.0, 2.1)]).unwrap();
+    let e = err(Scenario::builder("t")
+        .agent(spec("osc", Arc::new(VanDerPol::new(1.0)), "default", wide))
+        .horizon(1.0));
+    assert!(
+        e.starts_with("agents[0].init.x: [-1e308, 1e308] is too wide"),
+        "{e}"
+    );
+    assert!(NoisyBox::new(vec![1e308]).is_err());
+    assert!(NoisyBox::new(vec![1e300]).is_ok());
+}
+
+#[test]
+fn integrator_settings_are_bounded() {
+    use versa::reach::Integrator;
+    let e = err(base().integrator(Integrator::Rk4 { substeps: 0 }));
+    assert!(e.starts_with("integrator.substeps:"), "{e}");
+    let e = err(base().integrator(Integrator::Rk4 {
+        substeps: usize::MAX,
+    }));
+    assert!(
+        e.starts_with("integrator.substeps:") && e.contains("1..=1000"),
+        "{e}"
+    );
+    let e = err(base().integrator(Integrator::Rk45 {
+        rtol: f64::NAN,
+        atol: 1e-10,
+    }));
+    assert!(e.starts_with("integrator.rtol:"), "{e}");
+}
+
+#[test]
 fn bad_agents() {
     let e = err(Scenario::builder("t")
         .agent(spec(
@@ -203,7 +271,26 @@ fn bad_expression_agents() {
         .agent(spec("a", Arc::new(a), "m", init))
         .horizon(1.0));
     assert!(
-        e.starts_with("agents[0].transitions[0].guard:") && e.contains("ghost.x"),
+        e.starts_with("agents[0].modes.m.transitions[0].guard:") && e.contains("ghost.x"),
+        "{e}"
+    );
+    // A reset is named by its mode, its place in the mode's list and its state.
+    let tr = |reset: &str| ExprTransitionSpec {
+        to: "m".into(),
+        guard: "x < 0".into(),
+        reset: vec![("v".into(), reset.into())],
+    };
+    let a = ExprAgent::new(&one_mode(
+        vec![("x", "v"), ("v", "0")],
+        vec![tr("0"), tr("ghost.v")],
+    ))
+    .unwrap();
+    let init = BoxN::from_bounds(&[("x", 0.0, 1.0), ("v", 0.0, 0.0)]).unwrap();
+    let e = err(Scenario::builder("t")
+        .agent(spec("a", Arc::new(a), "m", init))
+        .horizon(1.0));
+    assert!(
+        e.starts_with("agents[0].modes.m.transitions[1].reset.v:") && e.contains("ghost.v"),
         "{e}"
     );
 }
@@ -284,6 +371,18 @@ fn bad_sensors_and_periods() {
     );
     assert!(NoisyBox::new(vec![-1.0]).is_err());
     assert!(NoisyBox::new(vec![f64::NAN]).is_err());
+    let e = err(Scenario::builder("t")
+        .agent(spec("a", Arc::new(controlled(1e18)), "m", init_box()))
+        .horizon(1.0)
+        .dt(0.01));
+    assert!(
+        e.starts_with("agents[0].control.period: 1e18 s at dt = 0.01 s is 1e20 steps"),
+        "{e}"
+    );
+}
+
+fn init_box() -> BoxN {
+    BoxN::from_bounds(&[("x", 0.0, 1.0), ("v", 0.0, 0.0)]).unwrap()
 }
 
 #[test]

@@ -9,7 +9,7 @@ use thiserror::Error;
 use super::Layout;
 use crate::agents::{mode_index, Agent};
 use crate::expr::{Bound, ExprError};
-use crate::geom::BoxN;
+use crate::geom::{bytes_text, num, BoxN};
 use crate::reach::{BoundRequirement, Integrator, Requirement};
 use crate::sensors::{Sensor, SensorError};
 
@@ -176,6 +176,15 @@ impl Scenario {
         }
     }
 
+    /// The most grid steps a scenario may have (horizon / dt): 10^6. Every
+    /// simulated trace and every reach tube keeps each step, so a trace
+    /// needs about 8 bytes per state per step (8 MB per state per million
+    /// steps), times the samples of a tube and the runs held at once.
+    pub const MAX_STEPS: usize = 1_000_000;
+
+    /// The most RK4 substeps per grid step: 1000.
+    pub const MAX_SUBSTEPS: usize = 1000;
+
     /// Number of grid steps to the horizon.
     pub fn steps(&self) -> usize {
         self.steps
@@ -293,6 +302,27 @@ impl ScenarioBuilder {
                 format!("must be a positive number, got {}", self.dt),
             ));
         }
+        let states: usize = self
+            .agents
+            .iter()
+            .map(|a| a.agent.state_names().len())
+            .sum();
+        let ratio = self.horizon / self.dt;
+        if ratio.is_nan() || ratio > Scenario::MAX_STEPS as f64 * (1.0 + 1e-9) {
+            // 8 bytes per value, the time and every state, per step.
+            let bytes = 8.0 * (ratio + 1.0) * (states + self.agents.len()) as f64;
+            return Err(invalid(
+                "horizon",
+                format!(
+                    "{} s at dt = {} s is {} steps; at most {} steps are allowed (a trace keeps every step: this one would need about {} per simulation); raise dt or shorten the horizon",
+                    num(self.horizon),
+                    num(self.dt),
+                    num(ratio.round()),
+                    num(Scenario::MAX_STEPS as f64),
+                    bytes_text(bytes),
+                ),
+            ));
+        }
         let steps = whole_steps(self.horizon, self.dt).ok_or_else(|| {
             invalid(
                 "horizon",
@@ -302,6 +332,28 @@ impl ScenarioBuilder {
                 ),
             )
         })?;
+        match self.integrator {
+            Integrator::Rk4 { substeps } if substeps == 0 || substeps > Scenario::MAX_SUBSTEPS => {
+                return Err(invalid(
+                    "integrator.substeps",
+                    format!(
+                        "must be a whole number in 1..={}, got {substeps}",
+                        Scenario::MAX_SUBSTEPS
+                    ),
+                ))
+            }
+            Integrator::Rk45 { rtol, atol } => {
+                for (f, v) in [("integrator.rtol", rtol), ("integrator.atol", atol)] {
+                    if !(v.is_finite() && v > 0.0) {
+                        return Err(invalid(
+                            f,
+                            format!("must be a positive number, got {}", num(v)),
+                        ));
+                    }
+                }
+            }
+            _ => {}
+        }
         self.integrator
             .validate()
             .map_err(|m| invalid("integrator", m))?;
@@ -340,12 +392,35 @@ impl ScenarioBuilder {
                     ),
                 ));
             }
+            if let Some(k) = a.init.first_unbounded() {
+                let iv = a.init.get(k);
+                return Err(invalid(
+                    f(&format!("init.{}", names[k])),
+                    crate::geom::GeomError::Unbounded {
+                        lo: iv.lo,
+                        hi: iv.hi,
+                    }
+                    .to_string(),
+                ));
+            }
             init_modes.push(
                 mode_index(a.agent.as_ref(), &a.mode)
                     .map_err(|e| invalid(f("mode"), e.to_string()))?,
             );
             let p = match a.agent.control_period() {
                 None => 1,
+                Some(p) if (p / self.dt).is_nan() || p / self.dt > Scenario::MAX_STEPS as f64 => {
+                    return Err(invalid(
+                        f("control.period"),
+                        format!(
+                            "{} s at dt = {} s is {} steps; at most {} are allowed",
+                            num(p),
+                            num(self.dt),
+                            num((p / self.dt).round()),
+                            num(Scenario::MAX_STEPS as f64)
+                        ),
+                    ))
+                }
                 Some(p) => whole_steps(p, self.dt).ok_or_else(|| {
                     invalid(
                         f("control.period"),
@@ -380,7 +455,15 @@ impl ScenarioBuilder {
             let bind_err =
                 |what: String, e: ExprError| invalid(format!("agents[{i}].{what}"), e.to_string());
             let mut bound = Vec::new();
-            for (j, tr) in a.agent.transitions().iter().enumerate() {
+            let all = a.agent.transitions();
+            let modes = a.agent.mode_names();
+            let names = a.agent.state_names();
+            for (j, tr) in all.iter().enumerate() {
+                // The path a scenario file spells: the transition's place in
+                // its source mode's list, and the reset's state by name.
+                let nth = all[..j].iter().filter(|o| o.from == tr.from).count();
+                let mode = modes.get(tr.from).map_or("?", String::as_str);
+                let at = |what: &str| format!("modes.{mode}.transitions[{nth}].{what}");
                 let res = |v: &crate::expr::VarRef| {
                     let param = tr
                         .params
@@ -395,13 +478,14 @@ impl ScenarioBuilder {
                     .guard
                     .bind(&res)
                     .and_then(Bound::expect_bool)
-                    .map_err(|e| bind_err(format!("transitions[{j}].guard"), e))?;
+                    .map_err(|e| bind_err(at("guard"), e))?;
                 let mut reset = Vec::new();
                 for (s, e) in &tr.reset {
+                    let state = names.get(*s).map_or("?", String::as_str);
                     let b = e
                         .bind(&res)
                         .and_then(Bound::expect_num)
-                        .map_err(|e| bind_err(format!("transitions[{j}].reset"), e))?;
+                        .map_err(|e| bind_err(at(&format!("reset.{state}")), e))?;
                     reset.push((*s, b));
                 }
                 let dt = self.dt;
@@ -417,7 +501,7 @@ impl ScenarioBuilder {
                     .map(|e| {
                         e.bind(&res_entry)
                             .and_then(Bound::expect_bool)
-                            .map_err(|e| bind_err(format!("transitions[{j}].entry"), e))
+                            .map_err(|e| bind_err(at("entry"), e))
                     })
                     .transpose()?;
                 bound.push(BoundTransition {
@@ -453,11 +537,13 @@ impl ScenarioBuilder {
     }
 }
 
-/// `round(a / b)` when `a` is a whole multiple of `b` (to 1e-9 relative).
+/// `round(a / b)` when `a` is a whole multiple of `b` (to 1e-9 relative)
+/// and the quotient fits a `usize` exactly (never a saturated cast).
 pub(crate) fn whole_steps(a: f64, b: f64) -> Option<usize> {
     let q = a / b;
     let r = q.round();
-    ((q - r).abs() <= 1e-9 * q.abs().max(1.0) && r >= 1.0).then_some(r as usize)
+    ((q - r).abs() <= 1e-9 * q.abs().max(1.0) && r >= 1.0 && r <= (1u64 << 53) as f64)
+        .then_some(r as usize)
 }
 
 fn valid_ident(s: &str) -> bool {
