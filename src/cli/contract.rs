@@ -101,6 +101,11 @@ fn learn(
         setup.seed = s;
     }
     let total = setup.samples.saturating_add(setup.validation) as u64;
+    let n = setup.samples;
+    super::budget(
+        scenario,
+        crate::scenario::budget::contract(&loaded.scenario, &p, n, "--samples"),
+    )?;
     let t0 = std::time::Instant::now();
     let learned = progress::count("sampling the observer", total, |tick| {
         p.learn(&loaded.scenario, tick)

@@ -101,6 +101,19 @@ pub fn run(f: Flags, registry: &Registry) -> Result<Option<Verdict>> {
     if let Some(n) = f.outside {
         opts.runs.outside = n;
     }
+    if let Some(n) = f.samples {
+        let max = crate::contracts::MAX_SAMPLES;
+        super::budget(
+            &f.scenario,
+            crate::scenario::budget::at_most("--samples", n, max, "samples drawn"),
+        )?;
+    }
+    if f.samples.is_some() || f.inside.is_some() || f.outside.is_some() {
+        super::budget(
+            &f.scenario,
+            crate::scenario::budget::darepc(&loaded.scenario, &p, &opts, "--samples"),
+        )?;
+    }
     let n = opts.samples.unwrap_or(setup.samples);
     let dir = f.out.clone().unwrap_or_else(|| {
         PathBuf::from("out")

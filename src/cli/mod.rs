@@ -314,6 +314,12 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
             if opts.runs == 0 {
                 bail!("--runs must be at least 1");
             }
+            if let Some(n) = runs {
+                budget(
+                    &common.scenario,
+                    scenario::budget::simulate(&loaded.scenario, n, "--runs"),
+                )?;
+            }
             let start = Instant::now();
             let res = progress::spin("simulating", || simulate(&loaded.scenario, &opts));
             let report =
@@ -332,11 +338,33 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
                 opts.dryvr.bloat = scenario::method(&m).expect("clap checked the method");
             }
             if let Some(s) = samples {
+                let max = crate::reach::dryvr::MAX_RANDOM_SAMPLES;
+                budget(
+                    &common.scenario,
+                    scenario::budget::at_most("--samples", s, max, "random samples per tube"),
+                )?;
                 opts.dryvr.random_samples = s;
             }
             if let Some(m) = max_refinements {
+                let max = scenario::budget::MAX_REFINEMENTS;
+                budget(
+                    &common.scenario,
+                    scenario::budget::at_most(
+                        "--max-refinements",
+                        m,
+                        max,
+                        "each refinement can double the partitions",
+                    ),
+                )?;
                 opts.max_refinements = m;
             }
+            opts.dryvr
+                .validate()
+                .map_err(|m| anyhow::anyhow!("{}: verify: {m}", common.scenario.display()))?;
+            budget(
+                &common.scenario,
+                scenario::budget::verify(&loaded.scenario, &opts, loaded.display_runs, "--samples"),
+            )?;
             let res = progress::spin("verifying", || verify(&loaded.scenario, &opts))?;
             let display = simulate(
                 &loaded.scenario,
@@ -350,12 +378,12 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
         }
         Command::Falsify {
             common,
-            budget,
+            budget: budget_flag,
             seed,
         } => {
             let loaded = load(&common.scenario, registry)?;
             let mut opts = loaded.falsify.clone();
-            if let Some(b) = budget {
+            if let Some(b) = budget_flag {
                 opts.budget = b;
             }
             if seed.is_some() {
@@ -363,6 +391,12 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
             }
             opts.validate()
                 .map_err(|m| anyhow::anyhow!("falsify: {m}"))?;
+            if let Some(b) = budget_flag {
+                budget(
+                    &common.scenario,
+                    scenario::budget::falsify(&loaded.scenario, b, "--budget"),
+                )?;
+            }
             let res = progress::spin("falsifying", || falsify(&loaded.scenario, &opts));
             let report = Report::from_falsify(&loaded.scenario, res);
             finish(&common, &loaded, report)?
@@ -382,6 +416,11 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
 
 fn load(path: &Path, registry: &Registry) -> Result<Loaded> {
     scenario::load(path, registry).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+/// A budget check of a command-line override, as a load error would read.
+fn budget(path: &Path, r: Result<(), crate::hybrid::ScenarioError>) -> Result<()> {
+    r.map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
 /// Write the result file and plots, print the summary; returns the verdict.

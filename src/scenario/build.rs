@@ -6,9 +6,12 @@ use std::sync::Arc;
 
 use serde_json::Value;
 
+use super::budget::{self, at_most, MAX_REFINEMENTS};
 use super::perception::{perception, perception_sensor, Perception};
 use super::registry::{Params, Registry};
-use super::spec::{AgentFile, OneOrMany, RequirementFile, ScenarioFile, SensorFile, VerifyFile};
+use super::spec::{
+    AgentFile, IntegratorFile, OneOrMany, RequirementFile, ScenarioFile, SensorFile, VerifyFile,
+};
 use crate::agents::{
     Agent, ExprAgent, ExprAgentSpec, ExprControlSpec, ExprModeSpec, ExprTransitionSpec,
 };
@@ -16,7 +19,7 @@ use crate::analysis::{DarepcOptions, FalsifyOptions, SimulateOptions, VerifyOpti
 use crate::expr::{Bound, Expr};
 use crate::geom::{BoxN, Interval};
 use crate::hybrid::{AgentSpec, Layout, Scenario, ScenarioError};
-use crate::reach::{Bloat, Requirement, RequirementItem, TimedBox};
+use crate::reach::{Bloat, Integrator, Requirement, RequirementItem, TimedBox};
 use crate::report::PlotHint;
 use crate::sensors::{Ideal, NoisyBox, Sensor};
 
@@ -80,6 +83,7 @@ pub fn build(
         .map(|s| s.agent.state_names().to_vec())
         .collect();
     let perception = perception(&file, &states, registry)?;
+    let integrator = file.integrator.as_ref().map(integrator).transpose()?;
     let assemble = |specs: Vec<AgentSpec>| -> Result<Scenario, ScenarioError> {
         let mut b = Scenario::builder(file.name.clone())
             .horizon(file.horizon)
@@ -87,7 +91,7 @@ pub fn build(
             .seed(file.seed)
             .limits(file.limits)
             .requirement(requirement.clone());
-        if let Some(i) = file.integrator {
+        if let Some(i) = integrator {
             b = b.integrator(i);
         }
         for s in specs {
@@ -95,6 +99,23 @@ pub fn build(
         }
         b.build()
     };
+    // Every count the file asks for, against the grid and the memory it
+    // needs, before anything runs (a contract sensor learns while loading).
+    let verify = verify_options(&file.verify)?;
+    if file.simulate.runs == 0 {
+        return Err(bad("simulate.runs", "must be at least 1"));
+    }
+    file.falsify.validate().map_err(|m| bad("falsify", m))?;
+    let display_runs = file.verify.display_runs.unwrap_or(10);
+    {
+        let grid = assemble(specs.clone())?;
+        budget::simulate(&grid, file.simulate.runs, "simulate.runs")?;
+        budget::verify(&grid, &verify, display_runs, "verify.samples")?;
+        budget::falsify(&grid, file.falsify.budget, "falsify.budget")?;
+        if let Some(p) = &perception {
+            budget::perception(&grid, p, file.darepc.as_ref())?;
+        }
+    }
     // Sensors that need the perception replace the ideal placeholders.
     let placeholders = specs.clone();
     for (i, a) in file.agents.iter().enumerate() {
@@ -107,11 +128,6 @@ pub fn build(
         }
     }
     let scenario = assemble(specs)?;
-    let verify = verify_options(&file.verify)?;
-    if file.simulate.runs == 0 {
-        return Err(bad("simulate.runs", "must be at least 1"));
-    }
-    file.falsify.validate().map_err(|m| bad("falsify", m))?;
     for (axis, v) in [("plot.x", &file.plot.x), ("plot.y", &file.plot.y)] {
         if let Some(v) = v {
             let known = v == "t"
@@ -128,7 +144,7 @@ pub fn build(
         darepc,
         scenario,
         verify,
-        display_runs: file.verify.display_runs.unwrap_or(10),
+        display_runs,
         simulate: file.simulate,
         falsify: file.falsify,
         plot: file.plot,
@@ -161,6 +177,50 @@ fn darepc_options(
         ));
     }
     d.validate().map_err(super::perception::contract_err)?;
+    at_most(
+        "darepc.max_refinements",
+        d.max_refinements,
+        MAX_REFINEMENTS,
+        "each refinement can double the partitions",
+    )?;
+    let max_samples = crate::contracts::MAX_SAMPLES;
+    if let Some(n) = d.samples {
+        at_most("darepc.samples", n, max_samples, "samples drawn")?;
+    }
+    at_most(
+        "darepc.validation",
+        d.validation,
+        max_samples,
+        "samples drawn",
+    )?;
+    // The grid's cell count, in floating point (the grid multiplies the
+    // per-parameter counts as whole numbers, which many parameters overflow).
+    let k = p.environment.dim();
+    if (d.cell.len() == 1 || d.cell.len() == k) && d.cell.iter().all(|s| s.is_finite() && *s > 0.0)
+    {
+        let counts: Vec<f64> = p
+            .environment
+            .bounds
+            .intervals()
+            .iter()
+            .enumerate()
+            .map(|(i, iv)| {
+                let s = d.cell[if d.cell.len() == 1 { 0 } else { i }];
+                ((iv.width() / s) - 1e-9).ceil().max(1.0)
+            })
+            .collect();
+        let total: f64 = counts.iter().product();
+        // (One parameter with too many cells: the grid says which.)
+        if counts.iter().all(|n| *n <= 1000.0) && total > 100_000.0 {
+            return Err(bad(
+                "darepc.cell",
+                format!(
+                    "{} cells in all (at most 100000): use a larger cell size",
+                    crate::geom::num(total)
+                ),
+            ));
+        }
+    }
     crate::analysis::darepc::EnvGrid::new(&p.environment, &d.cell)
         .map_err(super::perception::contract_err)?;
     if let Some(list) = &d.refine {
@@ -254,7 +314,7 @@ fn expr_agent(a: &AgentFile, i: usize) -> Result<ExprAgent, ScenarioError> {
         let x = v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
             bad(
                 at(&format!("params.{k}")),
-                format!("must be a number, got {v}"),
+                format!("must be a number, got {}", super::echo(v)),
             )
         })?;
         params.push((k.clone(), x));
@@ -312,21 +372,46 @@ pub(crate) fn interval_of(v: &Value, field: &str) -> Result<Interval, ScenarioEr
             let x = n.as_f64().unwrap_or(f64::NAN);
             (x, x)
         }
+        Value::Array(a) if a.len() > 8 => {
+            return Err(bad(
+                field,
+                format!(
+                    "must be a number or [lo, hi], got a list of {} values",
+                    a.len()
+                ),
+            ))
+        }
         Value::Array(a) if a.len() == 2 => match (a[0].as_f64(), a[1].as_f64()) {
             (Some(l), Some(h)) => (l, h),
             _ => {
                 return Err(bad(
                     field,
-                    format!("must be [lo, hi] with two numbers, got {v}"),
+                    format!("must be [lo, hi] with two numbers, got {}", super::echo(v)),
                 ))
             }
         },
-        _ => return Err(bad(field, format!("must be a number or [lo, hi], got {v}"))),
+        _ => {
+            return Err(bad(
+                field,
+                format!("must be a number or [lo, hi], got {}", super::echo(v)),
+            ))
+        }
     };
     if !(pair.0.is_finite() && pair.1.is_finite()) {
         return Err(bad(field, "bounds must be finite numbers"));
     }
-    Interval::new(pair.0, pair.1).map_err(|e| bad(field, e.to_string()))
+    let iv = Interval::new(pair.0, pair.1).map_err(|e| bad(field, e.to_string()))?;
+    if !iv.is_bounded() {
+        return Err(bad(
+            field,
+            crate::geom::GeomError::Unbounded {
+                lo: iv.lo,
+                hi: iv.hi,
+            }
+            .to_string(),
+        ));
+    }
+    Ok(iv)
 }
 
 fn init_box(a: &AgentFile, i: usize, states: &[String]) -> Result<BoxN, ScenarioError> {
@@ -397,7 +482,7 @@ fn sensor(
                             Some(v) => v.as_f64().ok_or_else(|| {
                                 bad(
                                     at(&format!("width.{st}")),
-                                    format!("must be a number, got {v}"),
+                                    format!("must be a number, got {}", super::echo(v)),
                                 )
                             })?,
                         });
@@ -407,10 +492,28 @@ fn sensor(
                 other => {
                     return Err(bad(
                         at("width"),
-                        format!("must be a number or {{state: number}}, got {other}"),
+                        format!(
+                            "must be a number or {{state: number}}, got {}",
+                            super::echo(other)
+                        ),
                     ))
                 }
             };
+            if let Some(k) = NoisyBox::first_invalid(&widths) {
+                let f = if matches!(w, Value::Object(_)) {
+                    at(&format!("width.{}", states[k]))
+                } else {
+                    at("width")
+                };
+                return Err(bad(
+                    f,
+                    format!(
+                        "a noise half-width must be a number >= 0 and at most {} (so that [-w, w] has a finite width), got {}",
+                        crate::geom::num(NoisyBox::MAX_WIDTH),
+                        crate::geom::num(widths[k])
+                    ),
+                ));
+            }
             Ok(Arc::new(
                 NoisyBox::new(widths).map_err(|e| bad(at("width"), e.to_string()))?,
             ))
@@ -423,6 +526,12 @@ fn sensor(
 }
 
 fn requirement(r: &RequirementFile, layout: &Layout) -> Result<Requirement, ScenarioError> {
+    if r.always.is_none() && r.unsafe_.is_none() && r.boxes.is_none() && r.pipe.is_none() {
+        return Err(bad(
+            "requirement",
+            "an empty requirement: give 'always', 'unsafe', 'boxes' or 'pipe', or leave 'requirement' out for none",
+        ));
+    }
     let mut items = Vec::new();
     let list = |o: &Option<OneOrMany>, key: &str| -> Vec<(String, String)> {
         match o {
@@ -449,9 +558,9 @@ fn requirement(r: &RequirementFile, layout: &Layout) -> Result<Requirement, Scen
             });
         }
     }
-    if !r.boxes.is_empty() {
+    if let Some(boxes) = &r.boxes {
         let mut pieces = Vec::new();
-        for (j, b) in r.boxes.iter().enumerate() {
+        for (j, b) in boxes.iter().enumerate() {
             let at = |f: &str| format!("requirement.boxes[{j}].{f}");
             interval_of(&serde_json::json!(b.t), &at("t"))?;
             if b.bounds.is_empty() {
@@ -489,6 +598,32 @@ fn requirement(r: &RequirementFile, layout: &Layout) -> Result<Requirement, Scen
 }
 
 fn verify_options(v: &VerifyFile) -> Result<VerifyOptions, ScenarioError> {
+    let max_random = crate::reach::dryvr::MAX_RANDOM_SAMPLES;
+    let caps = [
+        (
+            "verify.samples",
+            v.samples,
+            max_random,
+            "random samples per tube",
+        ),
+        (
+            "verify.max_refinements",
+            v.max_refinements,
+            MAX_REFINEMENTS,
+            "each refinement can double the partitions",
+        ),
+        (
+            "verify.segment_periods",
+            v.segment_periods,
+            Scenario::MAX_STEPS,
+            "no more than the grid has steps",
+        ),
+    ];
+    for (field, n, max, why) in caps {
+        if let Some(n) = n {
+            at_most(field, n, max, why)?;
+        }
+    }
     let mut o = VerifyOptions::default();
     if let Some(m) = &v.method {
         o.dryvr.bloat = method(m).ok_or_else(|| {
@@ -537,5 +672,48 @@ pub fn method(name: &str) -> Option<Bloat> {
         "dryvr" => Some(Bloat::PiecewiseExp),
         "dryvr-pw" => Some(Bloat::Pointwise),
         _ => None,
+    }
+}
+
+/// The `integrator` section; errors name its keys.
+fn integrator(f: &IntegratorFile) -> Result<Integrator, ScenarioError> {
+    let stray = |k: &str, kind: &str| {
+        bad(
+            format!("integrator.{k}"),
+            format!("the {kind} integrator does not take '{k}'"),
+        )
+    };
+    match f.kind.as_str() {
+        "rk4" => {
+            if f.rtol.is_some() {
+                return Err(stray("rtol", "rk4"));
+            }
+            if f.atol.is_some() {
+                return Err(stray("atol", "rk4"));
+            }
+            Ok(Integrator::Rk4 {
+                substeps: f.substeps.unwrap_or(1),
+            })
+        }
+        "rk45" => {
+            if f.substeps.is_some() {
+                return Err(stray("substeps", "rk45"));
+            }
+            let (rtol, atol) = match Integrator::default() {
+                Integrator::Rk45 { rtol, atol } => (rtol, atol),
+                Integrator::Rk4 { .. } => (1e-8, 1e-10),
+            };
+            Ok(Integrator::Rk45 {
+                rtol: f.rtol.unwrap_or(rtol),
+                atol: f.atol.unwrap_or(atol),
+            })
+        }
+        other => Err(bad(
+            "integrator.kind",
+            format!(
+                "unknown integrator '{}' (known: rk4, rk45)",
+                super::echo(&other)
+            ),
+        )),
     }
 }

@@ -39,10 +39,12 @@ pub fn lab_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioErro
         ("prior", &mut o.prior),
     ] {
         let Some(v) = p.value(name) else { continue };
-        let arr = v
-            .as_array()
-            .filter(|a| a.len() == 4)
-            .ok_or_else(|| p.error(name, format!("must be [x, y, z, psi], got {v}")))?;
+        let arr = v.as_array().filter(|a| a.len() == 4).ok_or_else(|| {
+            p.error(
+                name,
+                format!("must be [x, y, z, psi], got {}", super::echo(v)),
+            )
+        })?;
         for (k, x) in arr.iter().enumerate() {
             field[k] = x
                 .as_f64()

@@ -4,6 +4,7 @@
 //! it is about (`agents[0].init.x: ...`). The format is documented in
 //! `docs/scenario-format.md`.
 
+pub mod budget;
 mod build;
 mod lab;
 mod perception;
@@ -32,14 +33,67 @@ pub fn from_str_in(
     base: Option<&Path>,
 ) -> Result<Loaded, ScenarioError> {
     let de = &mut serde_json::Deserializer::from_str(text);
-    let file: spec::ScenarioFile = serde_path_to_error::deserialize(de).map_err(|e| {
+    let file: spec::ScenarioFile = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
         let path = e.path().to_string();
-        ScenarioError::Invalid {
+        tidy(ScenarioError::Invalid {
             field: if path == "." { "(file)".into() } else { path },
-            message: e.into_inner().to_string(),
-        }
+            message: serde_message(&e.into_inner()),
+        })
     })?;
-    build::build(file, registry, base)
+    // Anything but whitespace after the object (a second scenario pasted
+    // below the first, a stray brace) is an error, not silently ignored.
+    de.end().map_err(|e| {
+        tidy(ScenarioError::Invalid {
+            field: "(file)".into(),
+            message: format!(
+                "unexpected text after the scenario's JSON object at line {} column {} (a file holds one scenario)",
+                e.line(),
+                e.column()
+            ),
+        })
+    })?;
+    build::build(file, registry, base).map_err(tidy)
+}
+
+/// Most characters of input echoed in a message.
+const ECHO_CHARS: usize = 200;
+
+/// `s` cut to about `max` characters: its head and tail with the number of
+/// characters left out between them (a 4 MB value never becomes a 4 MB message).
+pub(crate) fn clip(s: &str, max: usize) -> String {
+    let n = s.chars().count();
+    if n <= max {
+        return s.to_string();
+    }
+    let head = max * 3 / 4;
+    let tail = max / 4;
+    let h: String = s.chars().take(head).collect();
+    let t: String = s.chars().skip(n - tail).collect();
+    format!("{h}… ({} characters left out) …{t}", n - head - tail)
+}
+
+/// A piece of input (a JSON value, a name) for a message, at most about 200 characters.
+pub(crate) fn echo(v: &impl std::fmt::Display) -> String {
+    clip(&v.to_string(), ECHO_CHARS)
+}
+
+/// A serde error message in the words of a scenario file (`expected usize`
+/// is "expected a whole number").
+pub(crate) fn serde_message(e: &serde_json::Error) -> String {
+    let m = clip(&e.to_string(), 3 * ECHO_CHARS);
+    m.replace("expected usize", "expected a whole number >= 0")
+        .replace("expected u64", "expected a whole number >= 0")
+        .replace("expected f64", "expected a number")
+}
+
+/// The error with its field path and message cut to a readable length.
+fn tidy(e: ScenarioError) -> ScenarioError {
+    match e {
+        ScenarioError::Invalid { field, message } => ScenarioError::Invalid {
+            field: clip(&field, ECHO_CHARS),
+            message: clip(&message, 4 * ECHO_CHARS),
+        },
+    }
 }
 
 /// Read, parse and validate a scenario file.

@@ -329,9 +329,12 @@ fn hull<'a>(names: &[String], rows: impl Iterator<Item = &'a [f64]>) -> BoxN {
 }
 
 fn number(v: &Value, field: &str) -> Result<f64, ScenarioError> {
-    v.as_f64()
-        .filter(|x| x.is_finite())
-        .ok_or_else(|| bad(field, format!("must be a finite number, got {v}")))
+    v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+        bad(
+            field,
+            format!("must be a finite number, got {}", super::echo(v)),
+        )
+    })
 }
 
 fn environment(e: &EnvironmentFile) -> Result<Environment, ScenarioError> {
@@ -423,6 +426,11 @@ fn setup(c: &ContractFile, names: &[String], seed: u64) -> Result<ContractSetup,
         (None, Some(need)) => need,
         (None, None) => return Err(bad("contract.samples", "with epsilon = null (fixed data) the number of samples must be given")),
     };
+    let max = crate::contracts::MAX_SAMPLES;
+    super::budget::at_most("contract.samples", samples, max, "samples drawn")?;
+    if let Some(v) = c.validation {
+        super::budget::at_most("contract.validation", v, max, "samples drawn")?;
+    }
     let region = c
         .region
         .as_ref()

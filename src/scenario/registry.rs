@@ -59,10 +59,9 @@ impl<'a> Params<'a> {
     pub fn f64_or(&self, name: &str, default: f64) -> Result<f64, ScenarioError> {
         match self.take(name) {
             None => Ok(default),
-            Some(v) => v
-                .as_f64()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| self.error(name, format!("must be a number, got {v}"))),
+            Some(v) => v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+                self.error(name, format!("must be a number, got {}", super::echo(v)))
+            }),
         }
     }
 
@@ -78,9 +77,12 @@ impl<'a> Params<'a> {
     pub fn bool_or(&self, name: &str, default: bool) -> Result<bool, ScenarioError> {
         match self.take(name) {
             None => Ok(default),
-            Some(v) => v
-                .as_bool()
-                .ok_or_else(|| self.error(name, format!("must be true or false, got {v}"))),
+            Some(v) => v.as_bool().ok_or_else(|| {
+                self.error(
+                    name,
+                    format!("must be true or false, got {}", super::echo(v)),
+                )
+            }),
         }
     }
 
@@ -274,7 +276,10 @@ fn synthetic_observer(c: &ObserverContext) -> Result<Arc<dyn Observer>, Scenario
         Some(v) => {
             return Err(p.error(
                 "scale",
-                format!("must be a number or {{state: number}}, got {v}"),
+                format!(
+                    "must be a number or {{state: number}}, got {}",
+                    super::echo(v)
+                ),
             ))
         }
     };
@@ -291,7 +296,10 @@ fn synthetic_observer(c: &ObserverContext) -> Result<Arc<dyn Observer>, Scenario
         ("fail_gain", o.fail_gain),
     ] {
         if !(v.is_finite() && v >= 0.0) {
-            return Err(p.error(k, format!("must be finite and >= 0, got {v}")));
+            return Err(p.error(
+                k,
+                format!("must be finite and >= 0, got {}", crate::geom::num(v)),
+            ));
         }
     }
     let gain = p.f64_or("range_gain", 0.0)?;
@@ -342,7 +350,10 @@ fn synthetic_observer(c: &ObserverContext) -> Result<Arc<dyn Observer>, Scenario
         Some(v) => {
             return Err(p.error(
                 "fail",
-                format!("must be {{param: [lo, hi]}} or false, got {v}"),
+                format!(
+                    "must be {{param: [lo, hi]}} or false, got {}",
+                    super::echo(v)
+                ),
             ))
         }
     }

@@ -58,12 +58,22 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
                 format!("unknown engine '{s}' (tract, onnxruntime)"),
             )
         })?,
-        Some(v) => return Err(p.error("engine", format!("must be a string, got {v}"))),
+        Some(v) => {
+            return Err(p.error(
+                "engine",
+                format!("must be a string, got {}", super::echo(v)),
+            ))
+        }
     };
     let models = match p.value("models") {
         None => None,
         Some(Value::String(s)) => Some(PathBuf::from(s)),
-        Some(v) => return Err(p.error("models", format!("must be a directory path, got {v}"))),
+        Some(v) => {
+            return Err(p.error(
+                "models",
+                format!("must be a directory path, got {}", super::echo(v)),
+            ))
+        }
     };
     let mut o = RunwayCameraOptions::default();
     o.min_confidence = p.f64_or("min_confidence", o.min_confidence)?;
@@ -110,7 +120,7 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
                     o.fallback[i] = v.as_f64().filter(|v| v.is_finite()).ok_or_else(|| {
                         p.error(
                             &format!("fallback.{n}"),
-                            format!("must be a number, got {v}"),
+                            format!("must be a number, got {}", super::echo(v)),
                         )
                     })?;
                 }
@@ -119,7 +129,7 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
         Some(v) => {
             return Err(p.error(
                 "fallback",
-                format!("must be {{x, y, z, psi, theta}}, got {v}"),
+                format!("must be {{x, y, z, psi, theta}}, got {}", super::echo(v)),
             ))
         }
     }

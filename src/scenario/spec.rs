@@ -2,13 +2,16 @@
 //! unknown keys, so a typo is an error, never silently ignored. Validation
 //! beyond the shape happens in `build.rs`.
 
+use std::fmt;
+use std::marker::PhantomData;
+
 use indexmap::IndexMap;
+use serde::de::{self, DeserializeSeed, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 use serde_json::{Map, Value};
 
 use crate::analysis::{DarepcOptions, FalsifyOptions, SimulateOptions};
 use crate::hybrid::Limits;
-use crate::reach::Integrator;
 use crate::report::PlotHint;
 
 /// A scenario file.
@@ -29,37 +32,55 @@ pub struct ScenarioFile {
     #[serde(default = "default_dt")]
     pub dt: f64,
     /// Integrator for continuous plants.
-    #[serde(default)]
-    pub integrator: Option<Integrator>,
+    #[serde(default, deserialize_with = "opt_object")]
+    pub integrator: Option<IntegratorFile>,
     /// The agents.
+    #[serde(deserialize_with = "objects")]
     pub agents: Vec<AgentFile>,
-    /// The requirement.
-    #[serde(default)]
+    /// The requirement (`None`, or the key left out: no requirement).
+    #[serde(default, deserialize_with = "opt_object")]
     pub requirement: Option<RequirementFile>,
     /// `verify` settings.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "object")]
     pub verify: VerifyFile,
     /// `simulate` settings.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "object")]
     pub simulate: SimulateOptions,
     /// `falsify` settings.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "object")]
     pub falsify: FalsifyOptions,
     /// Bounds on the hybrid analysis.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "object")]
     pub limits: Limits,
     /// Preferred plot axes.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "object")]
     pub plot: PlotHint,
     /// The environment set Ẽ of the perception (needed with an observer).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_object")]
     pub environment: Option<EnvironmentFile>,
     /// How to learn a perception contract for the agent with an observer.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_object")]
     pub contract: Option<ContractFile>,
     /// DaRePC settings.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_object")]
     pub darepc: Option<DarepcOptions>,
+}
+
+/// The integrator: `{"kind": "rk45", "rtol": …, "atol": …}` or `{"kind": "rk4", "substeps": …}`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegratorFile {
+    /// `rk4` or `rk45`.
+    pub kind: String,
+    /// `rk4`: steps per analysis step.
+    #[serde(default)]
+    pub substeps: Option<usize>,
+    /// `rk45`: relative tolerance.
+    #[serde(default)]
+    pub rtol: Option<f64>,
+    /// `rk45`: absolute tolerance.
+    #[serde(default)]
+    pub atol: Option<f64>,
 }
 
 impl SensorFile {
@@ -134,10 +155,10 @@ pub struct ContractFile {
     #[serde(default)]
     pub delta: Option<f64>,
     /// Centre model.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_object")]
     pub centre: Option<crate::contracts::ModelSpec>,
     /// Radius model.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_object")]
     pub radius: Option<crate::contracts::ModelSpec>,
 }
 
@@ -166,22 +187,22 @@ pub struct AgentFile {
     /// Initial box: `state: [lo, hi]` or `state: value`.
     pub init: Map<String, Value>,
     /// Sensor (default: ideal).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_object")]
     pub sensor: Option<SensorFile>,
     /// `expr` agents: state names.
     #[serde(default)]
     pub states: Option<Vec<String>>,
     /// `expr` agents: modes by name, in file order.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_object_map")]
     pub modes: Option<IndexMap<String, ModeFile>>,
     /// `expr` agents: controller.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_object")]
     pub control: Option<ControlFile>,
     /// Units per state, for plots.
     #[serde(default)]
     pub units: Option<IndexMap<String, String>>,
     /// Perception observer ĥ(x, e) (for contracts, and the `observer` sensor).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_object")]
     pub observer: Option<ObserverFile>,
 }
 
@@ -192,7 +213,7 @@ pub struct ModeFile {
     /// `state: derivative expression`.
     pub flow: IndexMap<String, String>,
     /// Outgoing transitions.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "objects")]
     pub transitions: Vec<TransitionFile>,
 }
 
@@ -249,22 +270,49 @@ pub struct RequirementFile {
     /// Unsafe sets.
     #[serde(default, rename = "unsafe")]
     pub unsafe_: Option<OneOrMany>,
-    /// Time-indexed boxes.
-    #[serde(default)]
-    pub boxes: Vec<TimedBoxFile>,
+    /// Time-indexed boxes (an explicit empty list is an error).
+    #[serde(default, deserialize_with = "opt_objects")]
+    pub boxes: Option<Vec<TimedBoxFile>>,
     /// A pipe (with obstacles) that three position variables stay in.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_object")]
     pub pipe: Option<crate::geom::Pipe>,
 }
 
-/// One string or a list of them.
-#[derive(Debug, Deserialize)]
-#[serde(untagged)]
+/// One expression or a non-empty list of them.
+#[derive(Debug)]
 pub enum OneOrMany {
     /// One.
     One(String),
     /// Many.
     Many(Vec<String>),
+}
+
+impl<'de> Deserialize<'de> for OneOrMany {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<OneOrMany, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = OneOrMany;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an expression (a string) or a list of expressions")
+            }
+            fn visit_str<E: de::Error>(self, s: &str) -> Result<OneOrMany, E> {
+                Ok(OneOrMany::One(s.to_owned()))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<OneOrMany, A::Error> {
+                let mut v = Vec::new();
+                while let Some(s) = seq.next_element::<String>()? {
+                    v.push(s);
+                }
+                if v.is_empty() {
+                    return Err(de::Error::custom(
+                        "an empty list: give at least one expression, or leave the key out",
+                    ));
+                }
+                Ok(OneOrMany::Many(v))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// A box the state must stay in during a time interval.
@@ -315,4 +363,160 @@ pub struct VerifyFile {
     /// Simulations drawn beside the tubes in the result.
     #[serde(default)]
     pub display_runs: Option<usize>,
+}
+
+/// What a section must be, for messages: "an object" (the key's own words).
+fn expecting_object(f: &mut fmt::Formatter) -> fmt::Result {
+    f.write_str("an object {\"key\": value, …}")
+}
+
+/// A struct from a JSON object only: serde alone also reads a struct from
+/// an array, field by field, so `"verify": []` would be the defaults and
+/// `"simulate": [5]` five runs.
+fn object<'de, D: Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<T, D::Error> {
+    // `any`, not `map`: serde_json refuses a list for a map before asking
+    // the visitor, which then cannot say that the list is empty.
+    d.deserialize_any(ObjectVisitor(PhantomData))
+}
+
+struct ObjectVisitor<T>(PhantomData<T>);
+
+impl<'de, T: Deserialize<'de>> Visitor<'de> for ObjectVisitor<T> {
+    type Value = T;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        expecting_object(f)
+    }
+    fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<T, A::Error> {
+        T::deserialize(de::value::MapAccessDeserializer::new(map))
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<T, A::Error> {
+        let empty = seq.next_element::<de::IgnoredAny>()?.is_none();
+        Err(de::Error::custom(if empty {
+            "an empty list where an object {\"key\": value, …} is needed (leave the key out for the default)"
+        } else {
+            "a list where an object {\"key\": value, …} is needed"
+        }))
+    }
+}
+
+/// [`object`] for an optional section (`null` or the key left out: `None`).
+fn opt_object<'de, D: Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<Option<T>, D::Error> {
+    struct V<T>(PhantomData<T>);
+    impl<'de, T: Deserialize<'de>> Visitor<'de> for V<T> {
+        type Value = Option<T>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            expecting_object(f)
+        }
+        fn visit_none<E: de::Error>(self) -> Result<Option<T>, E> {
+            Ok(None)
+        }
+        fn visit_unit<E: de::Error>(self) -> Result<Option<T>, E> {
+            Ok(None)
+        }
+        fn visit_some<D2: Deserializer<'de>>(self, d: D2) -> Result<Option<T>, D2::Error> {
+            object(d).map(Some)
+        }
+    }
+    d.deserialize_option(V(PhantomData))
+}
+
+/// Deserializes one list element or map value with [`object`].
+struct ObjectSeed<T>(PhantomData<T>);
+
+impl<'de, T: Deserialize<'de>> DeserializeSeed<'de> for ObjectSeed<T> {
+    type Value = T;
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<T, D::Error> {
+        object(d)
+    }
+}
+
+/// A list of objects (each element read with [`object`]).
+fn objects<'de, D: Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<Vec<T>, D::Error> {
+    struct V<T>(PhantomData<T>);
+    impl<'de, T: Deserialize<'de>> Visitor<'de> for V<T> {
+        type Value = Vec<T>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a list of objects")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<T>, A::Error> {
+            let mut out = Vec::new();
+            while let Some(x) = seq.next_element_seed(ObjectSeed(PhantomData))? {
+                out.push(x);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_seq(V(PhantomData))
+}
+
+/// An optional [`objects`] list; an explicit empty list is an error.
+fn opt_objects<'de, D: Deserializer<'de>, T: Deserialize<'de>>(
+    d: D,
+) -> Result<Option<Vec<T>>, D::Error> {
+    struct V<T>(PhantomData<T>);
+    impl<'de, T: Deserialize<'de>> Visitor<'de> for V<T> {
+        type Value = Option<Vec<T>>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a list of objects")
+        }
+        fn visit_none<E: de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_unit<E: de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_some<D2: Deserializer<'de>>(self, d: D2) -> Result<Self::Value, D2::Error> {
+            let v: Vec<T> = objects(d)?;
+            if v.is_empty() {
+                return Err(de::Error::custom(
+                    "an empty list: give at least one, or leave the key out",
+                ));
+            }
+            Ok(Some(v))
+        }
+    }
+    d.deserialize_option(V(PhantomData))
+}
+
+/// An optional map of objects by name (each value read with [`object`]), in file order.
+fn opt_object_map<'de, D: Deserializer<'de>, T: Deserialize<'de>>(
+    d: D,
+) -> Result<Option<IndexMap<String, T>>, D::Error> {
+    struct M<T>(PhantomData<T>);
+    impl<'de, T: Deserialize<'de>> Visitor<'de> for M<T> {
+        type Value = IndexMap<String, T>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("an object {\"name\": {…}, …}")
+        }
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+            let mut out = IndexMap::new();
+            while let Some(k) = map.next_key::<String>()? {
+                let v = map.next_value_seed(ObjectSeed(PhantomData))?;
+                if out.insert(k.clone(), v).is_some() {
+                    return Err(de::Error::custom(format!(
+                        "'{}' is given twice",
+                        super::echo(&k)
+                    )));
+                }
+            }
+            Ok(out)
+        }
+    }
+    struct V<T>(PhantomData<T>);
+    impl<'de, T: Deserialize<'de>> Visitor<'de> for V<T> {
+        type Value = Option<IndexMap<String, T>>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("an object {\"name\": {…}, …}")
+        }
+        fn visit_none<E: de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_unit<E: de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_some<D2: Deserializer<'de>>(self, d: D2) -> Result<Self::Value, D2::Error> {
+            d.deserialize_map(M(PhantomData)).map(Some)
+        }
+    }
+    d.deserialize_option(V(PhantomData))
 }
