@@ -61,6 +61,7 @@ impl Basis {
 
 /// A fitted model m(x) = Σ_k c_k φ_k((x − μ) / σ) over some state variables.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Model {
     /// The basis.
     pub basis: Basis,

@@ -6,10 +6,11 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::{io, ContractError, Dataset, Model};
-use crate::geom::{BoxN, Interval};
+use crate::geom::{num, BoxN, Interval};
 
 /// The contract of one observed state variable.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DimContract {
     /// The observed state variable.
     pub var: String,
@@ -50,6 +51,7 @@ impl DimContract {
 
 /// Conformance of a contract on a data set.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Conformance {
     /// Samples.
     pub samples: usize,
@@ -85,6 +87,7 @@ impl Conformance {
 
 /// A learned perception contract for one agent.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Contract {
     /// The agent's id.
     pub agent: String,
@@ -171,42 +174,217 @@ impl Contract {
         std::fs::write(path, s + "\n").map_err(|e| io(path, e))
     }
 
-    /// Read a contract written by [`Contract::save`], checking its consistency.
+    /// Read a contract written by [`Contract::save`], checking its
+    /// consistency; errors name the file and the field.
     pub fn load(path: &Path) -> Result<Contract, ContractError> {
         let s = std::fs::read_to_string(path).map_err(|e| io(path, e))?;
-        let c: Contract = serde_json::from_str(&s).map_err(|e| io(path, e))?;
-        let n = c.state_names.len();
-        for d in &c.dims {
-            let ok = d.index < n
-                && c.state_names[d.index] == d.var
-                && [&d.centre, &d.radius].iter().all(|m| {
-                    m.index
-                        .iter()
-                        .zip(&m.inputs)
-                        .all(|(&i, name)| i < n && c.state_names[i] == *name)
-                        && m.scale.iter().all(|&s| s > 0.0)
-                })
-                && [&d.centre, &d.radius].iter().all(|m| {
-                    m.index.iter().all(|&i| i < n)
-                        && m.index.len() == m.inputs.len()
-                        && m.mean.len() == m.index.len()
-                        && m.scale.len() == m.index.len()
-                        && m.coef.len() == m.basis.count(m.index.len())
-                        && m.coef
-                            .iter()
-                            .chain(&m.mean)
-                            .chain(&m.scale)
-                            .all(|v| v.is_finite())
-                });
-            if !ok {
-                return Err(ContractError::invalid(
-                    format!("{}: dims.{}", path.display(), d.var),
-                    "inconsistent model (indices, names, sizes, scales or non-finite coefficients)",
-                ));
-            }
-        }
+        Contract::from_json(&s).map_err(|e| match e {
+            ContractError::Invalid { field, message } => ContractError::Invalid {
+                field: format!("{}: {field}", path.display()),
+                message,
+            },
+            other => other,
+        })
+    }
+
+    /// Parse and check the text of a contract file (untrusted input: unknown
+    /// keys, trailing text, out-of-range settings and inconsistent models are
+    /// errors naming the field, e.g. `dims[0].centre.coef[2]`).
+    pub fn from_json(text: &str) -> Result<Contract, ContractError> {
+        let de = &mut serde_json::Deserializer::from_str(text);
+        let c: Contract = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
+            let path = e.path().to_string();
+            ContractError::invalid(
+                crate::scenario::clip(if path == "." { "(file)" } else { &path }, 200),
+                crate::scenario::serde_message(&e.into_inner()),
+            )
+        })?;
+        de.end().map_err(|e| {
+            ContractError::invalid(
+                "(file)",
+                format!(
+                    "unexpected text after the contract's JSON object at line {} column {}",
+                    e.line(),
+                    e.column()
+                ),
+            )
+        })?;
+        c.check().map_err(|e| match e {
+            // Names from the file may be long: keep the message readable.
+            ContractError::Invalid { field, message } => ContractError::Invalid {
+                field: crate::scenario::clip(&field, 200),
+                message: crate::scenario::clip(&message, 800),
+            },
+            other => other,
+        })?;
         Ok(c)
     }
+
+    /// The checks of [`Contract::from_json`] on a parsed contract.
+    fn check(&self) -> Result<(), ContractError> {
+        let bad = |f: &str, m: String| Err(ContractError::invalid(f, m));
+        let names = &self.state_names;
+        let n = names.len();
+        if n == 0 {
+            return bad("state_names", "at least one state is needed".into());
+        }
+        if let Some((i, s)) = names
+            .iter()
+            .enumerate()
+            .find(|(i, s)| s.is_empty() || names[..*i].contains(s))
+        {
+            return bad(
+                &format!("state_names[{i}]"),
+                format!("'{}' is empty or repeated", crate::scenario::echo(s)),
+            );
+        }
+        let open = |v: f64| v > 0.0 && v < 1.0;
+        if !open(self.pr) {
+            return bad("pr", format!("must be in (0, 1), got {}", num(self.pr)));
+        }
+        if !(self.epsilon.is_finite() && self.epsilon > 0.0 && self.pr + self.epsilon <= 1.0) {
+            return bad(
+                "epsilon",
+                format!(
+                    "must be > 0 with pr + epsilon <= 1 (pr = {}), got {}",
+                    num(self.pr),
+                    num(self.epsilon)
+                ),
+            );
+        }
+        if !open(self.delta) {
+            return bad(
+                "delta",
+                format!("must be in (0, 1), got {}", num(self.delta)),
+            );
+        }
+        if self.dims.is_empty() {
+            return bad("dims", "at least one observed variable is needed".into());
+        }
+        for (k, d) in self.dims.iter().enumerate() {
+            let at = |f: &str| format!("dims[{k}].{f}");
+            if self.dims[..k].iter().any(|o| o.var == d.var) {
+                return bad(
+                    &at("var"),
+                    format!("'{}' has two contracts", crate::scenario::echo(&d.var)),
+                );
+            }
+            if !(d.index < n && names[d.index] == d.var) {
+                return bad(
+                    &at("index"),
+                    format!(
+                        "{} is not the index of '{}' in state_names",
+                        d.index,
+                        crate::scenario::echo(&d.var)
+                    ),
+                );
+            }
+            for (what, m) in [("centre", &d.centre), ("radius", &d.radius)] {
+                model_check(m, names)
+                    .map_err(|(f, msg)| ContractError::invalid(at(&format!("{what}.{f}")), msg))?;
+            }
+        }
+        for (what, b) in [("region", &self.region), ("environment", &self.environment)] {
+            if b.first_unbounded().is_some() {
+                return bad(what, "every bound and width must be finite".into());
+            }
+        }
+        if self.region.names() != names.as_slice() {
+            return bad(
+                "region.names",
+                format!(
+                    "must be the state names {names:?}, got {:?}",
+                    self.region.names()
+                ),
+            );
+        }
+        if let Some(cells) = &self.cells {
+            if cells.is_empty() {
+                return bad(
+                    "cells",
+                    "an empty list (leave 'cells' out for the whole environment box)".into(),
+                );
+            }
+            for (k, c) in cells.iter().enumerate() {
+                if c.names() != self.environment.names() || c.first_unbounded().is_some() {
+                    return bad(
+                        &format!("cells[{k}]"),
+                        "must be a finite box over the environment's parameters".into(),
+                    );
+                }
+            }
+        }
+        let conf = [
+            ("training", Some(&self.training)),
+            ("validation", self.validation.as_ref()),
+        ];
+        for (what, c) in conf {
+            let Some(c) = c else { continue };
+            let frac = |v: f64| (0.0..=1.0).contains(&v);
+            let ok = frac(c.joint)
+                && c.per_dim.len() == self.dims.len()
+                && c.per_dim.iter().all(|v| frac(*v))
+                && c.lower_bound.is_finite()
+                && c.lower_bound <= 1.0
+                && open(c.delta)
+                && c.runs.is_none_or(|r| r >= 1 && r <= c.samples);
+            if !ok {
+                return bad(
+                    what,
+                    "inconsistent conformance (fractions in [0, 1], one per observed variable, delta in (0, 1), runs at most samples)".into(),
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A model's consistency against the state names: `(field, message)` on failure.
+fn model_check(m: &Model, names: &[String]) -> Result<(), (String, String)> {
+    let n = names.len();
+    let k = m.index.len();
+    if m.inputs.len() != k || m.mean.len() != k || m.scale.len() != k {
+        return Err((
+            "index".into(),
+            format!(
+                "inputs, index, mean and scale must have one entry per input (got {}, {k}, {}, {})",
+                m.inputs.len(),
+                m.mean.len(),
+                m.scale.len()
+            ),
+        ));
+    }
+    for (j, (&i, name)) in m.index.iter().zip(&m.inputs).enumerate() {
+        if m.index[..j].contains(&i) {
+            return Err((format!("index[{j}]"), format!("input {i} is listed twice")));
+        }
+        if !(i < n && names[i] == *name) {
+            return Err((
+                format!("index[{j}]"),
+                format!(
+                    "{i} is not the index of '{}' in state_names",
+                    crate::scenario::echo(name)
+                ),
+            ));
+        }
+    }
+    // k distinct inputs among the states: the feature count cannot overflow.
+    let want = m.basis.count(k);
+    if m.coef.len() != want {
+        return Err((
+            "coef".into(),
+            format!("{} coefficients for {want} features", m.coef.len()),
+        ));
+    }
+    for (f, v) in [("coef", &m.coef), ("mean", &m.mean), ("scale", &m.scale)] {
+        if let Some(j) = v.iter().position(|x| !x.is_finite()) {
+            return Err((format!("{f}[{j}]"), "must be a finite number".into()));
+        }
+    }
+    if let Some(j) = m.scale.iter().position(|s| *s <= 0.0) {
+        return Err((format!("scale[{j}]"), "must be positive".into()));
+    }
+    Ok(())
 }
 
 /// Joint and per-dimension conformance of `dims` on `data`.

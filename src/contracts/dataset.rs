@@ -207,6 +207,12 @@ impl Dataset {
     /// Read a file written by [`Dataset::write_csv`].
     pub fn read_csv(path: &Path) -> Result<Dataset, ContractError> {
         let text = std::fs::read_to_string(path).map_err(|e| io(path, e))?;
+        Dataset::from_csv_str(&text, path)
+    }
+
+    /// Parse the text of a data file (untrusted input: every cell must be a
+    /// finite number, and there must be at least one row); `path` names it in errors.
+    pub fn from_csv_str(text: &str, path: &Path) -> Result<Dataset, ContractError> {
         let mut lines = text.lines();
         if lines.next().map(str::trim) != Some(MAGIC) {
             return Err(io(
@@ -225,7 +231,16 @@ impl Dataset {
                 Some(("x", n)) if en.is_empty() && on.is_empty() => sn.push(n.to_string()),
                 Some(("e", n)) if on.is_empty() => en.push(n.to_string()),
                 Some(("y", n)) => on.push(n.to_string()),
-                _ => return Err(io(path, format!("header column {} `{col}`: expected x.NAME…, e.NAME…, y.NAME… in that order", c + 1))),
+                _ => {
+                    return Err(io(
+                        path,
+                        format!(
+                        "header column {} `{}`: expected x.NAME…, e.NAME…, y.NAME… in that order",
+                        c + 1,
+                        crate::scenario::echo(&col)
+                    ),
+                    ))
+                }
             }
         }
         if sn.is_empty() || on.is_empty() {
@@ -242,7 +257,10 @@ impl Dataset {
             {
                 return Err(io(
                     path,
-                    format!("header: column name `{}` is empty or repeated", n.1),
+                    format!(
+                        "header: column name `{}` is empty or repeated",
+                        crate::scenario::echo(n.1)
+                    ),
                 ));
             }
         }
@@ -254,12 +272,32 @@ impl Dataset {
                 continue;
             }
             row.clear();
-            for f in line.split(',') {
-                row.push(
-                    f.trim()
-                        .parse::<f64>()
-                        .map_err(|_| io(path, format!("line {}: `{f}` is not a number", l + 3)))?,
-                );
+            for (c, f) in line.split(',').enumerate() {
+                let v = f.trim().parse::<f64>().map_err(|_| {
+                    io(
+                        path,
+                        format!(
+                            "line {}: `{}` is not a number",
+                            l + 3,
+                            crate::scenario::echo(&f)
+                        ),
+                    )
+                })?;
+                // `NaN` and `inf` parse, but no sample has them: a NaN
+                // counted in a conformance would say nothing about it.
+                if !v.is_finite() {
+                    let col = head.split(',').nth(c).map_or("?", str::trim);
+                    return Err(io(
+                        path,
+                        format!(
+                            "line {}, column `{}`: `{}` is not a finite number",
+                            l + 3,
+                            crate::scenario::echo(&col),
+                            crate::scenario::echo(&f.trim())
+                        ),
+                    ));
+                }
+                row.push(v);
             }
             if row.len() != w {
                 return Err(io(
@@ -274,13 +312,23 @@ impl Dataset {
                 let run = r.parse::<u64>().map_err(|_| {
                     io(
                         path,
-                        format!("line {}: run `{r}` is not a run number", l + 3),
+                        format!(
+                            "line {}: run `{}` is not a run number",
+                            l + 3,
+                            crate::scenario::echo(&r)
+                        ),
                     )
                 })?;
                 d.push_in_run(run, &row[..a], &row[a..b], &row[b..]);
             } else {
                 d.push(&row[..a], &row[a..b], &row[b..]);
             }
+        }
+        if d.is_empty() {
+            return Err(io(
+                path,
+                "no data rows: a data file needs at least one sample below its header",
+            ));
         }
         Ok(d)
     }
