@@ -413,3 +413,575 @@ fn a_reset_that_diverges_is_reported_not_hidden() {
         res.partitions[0].reason
     );
 }
+
+// ---------------------------------------------------------------------------
+// Files as untrusted input: scenarios, contract files and data files.
+
+fn root() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn files() -> std::path::PathBuf {
+    root().join("tests/bad-scenarios/files")
+}
+
+fn versa_cli(args: &[&str]) -> (Option<i32>, String) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_versa"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("run versa");
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn load_err(text: &str) -> String {
+    match versa::scenario::from_str(text, &versa::scenario::Registry::with_builtins()) {
+        Ok(_) => panic!("expected an error for {}", &text[..text.len().min(200)]),
+        Err(e) => e.to_string(),
+    }
+}
+
+const VDP: &str = r#"{ "name": "t", "horizon": 1.0, "dt": 0.01,
+  "agents": [{ "id": "osc", "kind": "vanderpol", "init": { "x": [1.0, 1.1], "y": [2.0, 2.1] } }] }"#;
+
+#[test]
+fn echoed_input_is_cut_short() {
+    let long = "a".repeat(1_000_000);
+    let text = VDP.replace("[1.0, 1.1]", &format!("\"{long}\""));
+    let e = load_err(&text);
+    assert!(
+        e.starts_with("agents[0].init.x: must be a number or [lo, hi]"),
+        "{e}"
+    );
+    assert!(
+        e.contains("characters left out") && e.len() < 1000,
+        "{}",
+        e.len()
+    );
+    let list = format!("[{}]", vec!["0"; 1_000_000].join(","));
+    let e = load_err(&VDP.replace("[1.0, 1.1]", &list));
+    assert!(
+        e.contains("a list of 1000000 values") && e.len() < 1000,
+        "{e}"
+    );
+    // A serde message echoing a huge string, and a huge unknown key.
+    let e = load_err(&VDP.replace("\"horizon\": 1.0", &format!("\"horizon\": \"{long}\"")));
+    assert!(
+        e.starts_with("horizon: invalid type: string") && e.len() < 1000,
+        "{}",
+        e.len()
+    );
+    let e = load_err(&VDP.replace("\"dt\"", &format!("\"{long}\": 1, \"dt\"")));
+    assert!(e.contains("unknown field") && e.len() < 1000, "{}", e.len());
+}
+
+#[test]
+fn shapes_that_serde_would_accept_silently_are_errors() {
+    let e = load_err(&format!("{VDP}\n{VDP}"));
+    assert!(
+        e.starts_with("(file): unexpected text after the scenario's JSON object at line 3"),
+        "{e}"
+    );
+    let e = load_err(&VDP.replace("\"dt\": 0.01,", "\"dt\": 0.01, \"requirement\": [],"));
+    assert!(e.starts_with("requirement: an empty list"), "{e}");
+    let e = load_err(&VDP.replace("\"dt\": 0.01,", "\"dt\": 0.01, \"simulate\": [5],"));
+    assert!(e.starts_with("simulate: a list where an object"), "{e}");
+    let e = load_err(&VDP.replace("\"dt\": 0.01,", "\"dt\": 0.01, \"requirement\": {},"));
+    assert!(e.starts_with("requirement: an empty requirement"), "{e}");
+    let e = load_err(&VDP.replace(
+        "\"dt\": 0.01,",
+        "\"dt\": 0.01, \"requirement\": { \"always\": [\"osc.x < 3\", 4] },",
+    ));
+    assert!(
+        e.starts_with("requirement.always[1]: invalid type: integer `4`"),
+        "{e}"
+    );
+    let e = load_err(&VDP.replace(
+        "\"dt\": 0.01,",
+        "\"dt\": 0.01, \"requirement\": { \"unsafe\": 4 },",
+    ));
+    assert!(
+        e.starts_with("requirement.unsafe: invalid type: integer `4`, expected an expression"),
+        "{e}"
+    );
+    let e = load_err(&VDP.replace(
+        "\"dt\": 0.01,",
+        "\"dt\": 0.01, \"integrator\": { \"kind\": \"rk4\", \"substeps\": 2.5 },",
+    ));
+    assert!(
+        e.starts_with(
+            "integrator.substeps: invalid type: floating point `2.5`, expected a whole number"
+        ),
+        "{e}"
+    );
+    let e = load_err(&VDP.replace(
+        "\"dt\": 0.01,",
+        "\"dt\": 0.01, \"integrator\": { \"kind\": \"rk45\", \"substeps\": 2 },",
+    ));
+    assert!(
+        e.starts_with("integrator.substeps: the rk45 integrator"),
+        "{e}"
+    );
+    // `null` for an optional section is "not given".
+    assert!(versa::scenario::from_str(
+        &VDP.replace("\"dt\": 0.01,", "\"dt\": 0.01, \"requirement\": null,"),
+        &versa::scenario::Registry::with_builtins()
+    )
+    .is_ok());
+}
+
+#[test]
+fn contract_files_are_checked_by_field() {
+    use versa::contracts::Contract;
+    let good = std::fs::read_to_string(files().join("contract-good.json")).unwrap();
+    let c = Contract::from_json(&good).unwrap();
+    assert_eq!(c.dims.len(), 1);
+    let e = |text: &str| Contract::from_json(text).unwrap_err().to_string();
+    let m = e(&good.replacen("\"delta\": 0.01,", "\"delta\": -1.0,", 1));
+    assert!(m.starts_with("delta: must be in (0, 1), got -1"), "{m}");
+    let m = e(&good.replacen("\"pr\": 0.85", "\"pr\": 1.5", 1));
+    assert!(m.starts_with("pr: must be in (0, 1)"), "{m}");
+    let m = e(&good.replacen("\"epsilon\": 0.01", "\"epsilon\": 0.5", 1));
+    assert!(
+        m.starts_with("epsilon: must be > 0 with pr + epsilon <= 1"),
+        "{m}"
+    );
+    let m = e(&good.replacen("\"var\": \"x\",", "\"var\": \"x\", \"colour\": 1,", 1));
+    assert!(
+        m.starts_with("dims[0].colour: unknown field `colour`"),
+        "{m}"
+    );
+    let m = e(&format!("{good}{good}"));
+    assert!(
+        m.starts_with("(file): unexpected text after the contract"),
+        "{m}"
+    );
+    let with = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value = serde_json::from_str(&good).unwrap();
+        f(&mut v);
+        e(&v.to_string())
+    };
+    let m = with(&|v| v["dims"][0]["centre"]["coef"][0] = "a".into());
+    assert!(
+        m.starts_with("dims[0].centre.coef[0]: invalid type: string"),
+        "{m}"
+    );
+    let m = with(&|v| v["dims"][0]["index"] = 7.into());
+    assert!(m.starts_with("dims[0].index: 7 is not the index"), "{m}");
+    let m = with(&|v| v["dims"][0]["radius"]["coef"] = serde_json::json!([1.0]));
+    assert!(
+        m.starts_with("dims[0].radius.coef: 1 coefficients for 2 features"),
+        "{m}"
+    );
+    let m = with(&|v| {
+        v["environment"]["lo"][0] = (-1e308).into();
+        v["environment"]["hi"][0] = 1e308.into();
+    });
+    assert!(
+        m.starts_with("environment: [-1e308, 1e308] is too wide"),
+        "{m}"
+    );
+    let m = with(&|v| v["dims"] = serde_json::json!([]));
+    assert!(m.starts_with("dims: at least one"), "{m}");
+    let m = with(&|v| v["training"]["joint"] = 3.0.into());
+    assert!(m.starts_with("training: inconsistent conformance"), "{m}");
+    // Through the scenario that references it, and through `contract check`.
+    let (code, err) = versa_cli(&["check", "tests/bad-scenarios/contract-file-bad-delta.json"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("agents[0].sensor.path: ")
+            && err.contains("contract-bad-delta.json: delta: must be in (0, 1), got -1"),
+        "{err}"
+    );
+    let (code, err) = versa_cli(&[
+        "contract",
+        "check",
+        "tests/bad-scenarios/files/contract-bad-delta.json",
+        "--data",
+        "tests/bad-scenarios/files/data-good.csv",
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("delta: must be in (0, 1), got -1"), "{err}");
+    assert!(!err.contains("200 %"), "{err}");
+}
+
+#[test]
+fn data_files_need_rows_of_finite_numbers() {
+    use versa::contracts::Dataset;
+    let d = Dataset::read_csv(&files().join("data-good.csv")).unwrap();
+    assert_eq!(d.len(), 2);
+    let e = |f: &str| Dataset::read_csv(&files().join(f)).unwrap_err().to_string();
+    let m = e("data-no-rows.csv");
+    assert!(m.contains("no data rows"), "{m}");
+    let m = e("data-nan-cell.csv");
+    assert!(
+        m.contains("line 4, column `x.v`: `NaN` is not a finite number"),
+        "{m}"
+    );
+    let m = e("data-inf-cell.csv");
+    assert!(
+        m.contains("line 3, column `e.fog`: `inf` is not a finite number"),
+        "{m}"
+    );
+    for f in ["data-no-rows.csv", "data-nan-cell.csv"] {
+        let (code, err) = versa_cli(&[
+            "contract",
+            "check",
+            "tests/bad-scenarios/files/contract-good.json",
+            "--data",
+            &format!("tests/bad-scenarios/files/{f}"),
+        ]);
+        assert_eq!(code, Some(2), "{err}");
+        assert!(
+            !err.contains("0.00 % of 0") && !err.contains("panicked"),
+            "{err}"
+        );
+    }
+    let (code, out) = versa_cli(&[
+        "contract",
+        "check",
+        "tests/bad-scenarios/files/contract-good.json",
+        "--data",
+        "tests/bad-scenarios/files/data-good.csv",
+    ]);
+    assert_eq!(code, Some(0), "{out}");
+}
+
+#[test]
+fn command_line_counts_are_checked_like_the_file() {
+    for (args, want) in [
+        (
+            vec![
+                "verify",
+                "scenarios/vanderpol.json",
+                "--samples",
+                "1000000000000",
+            ],
+            "--samples: 1e12 is too many: at most 100000",
+        ),
+        (
+            vec![
+                "verify",
+                "scenarios/vanderpol.json",
+                "--max-refinements",
+                "1000000",
+            ],
+            "--max-refinements: 1e6 is too many: at most 30",
+        ),
+        (
+            vec![
+                "simulate",
+                "scenarios/vanderpol.json",
+                "--runs",
+                "1000000000000",
+            ],
+            "--runs: 1e12 runs of 700 steps (horizon 7 s at dt = 0.01 s) need about",
+        ),
+        (
+            vec![
+                "falsify",
+                "scenarios/vanderpol.json",
+                "--budget",
+                "1000000000000",
+            ],
+            "--budget: 1e12 simulations of 700 steps",
+        ),
+    ] {
+        let out = std::env::temp_dir().join(format!("versa-errors-cli-{}", std::process::id()));
+        let mut a = args.clone();
+        a.extend(["--out", out.to_str().unwrap()]);
+        let (code, err) = versa_cli(&a);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Fuzzing: mutated scenario, contract and data files never panic; each is
+// valid or an error naming its field, and an error message stays short.
+
+mod fuzz {
+    use std::time::{Duration, Instant};
+
+    use proptest::prelude::*;
+    use rand::Rng as _;
+    use serde_json::Value;
+
+    use versa::contracts::{Contract, Dataset};
+    use versa::geom::{rng_for, Rng};
+    use versa::hybrid::Scenario;
+    use versa::scenario::Registry;
+
+    /// Shipped scenarios that load in well under a second (the other two
+    /// learn a contract while loading: they are the slow tests' job).
+    const SCENARIOS: [&str; 14] = [
+        "autoland.json",
+        "autoland-camera.json",
+        "droneracing.json",
+        "droneracing-camera.json",
+        "autoland-noisy.json",
+        "autoland-x02.json",
+        "autoland-x02-noisy.json",
+        "bouncing-ball.json",
+        "droneracing-noisy.json",
+        "platoon.json",
+        "quadrotor-arch.json",
+        "tracker-noisy.json",
+        "vanderpol.json",
+        "vanderpol-unsafe.json",
+    ];
+
+    const NUMBERS: [f64; 12] = [
+        1e308,
+        -1e308,
+        1e18,
+        18446744073709551616.0,
+        4294967296.0,
+        -1.0,
+        0.0,
+        1e-308,
+        1e9,
+        0.5,
+        f64::MAX,
+        -0.0,
+    ];
+
+    /// Paths to every value of `v` (object keys and array indices).
+    fn paths(v: &Value, here: &mut Vec<Value>, out: &mut Vec<Vec<Value>>) {
+        out.push(here.clone());
+        match v {
+            Value::Object(m) => {
+                for (k, x) in m {
+                    here.push(Value::String(k.clone()));
+                    paths(x, here, out);
+                    here.pop();
+                }
+            }
+            Value::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    here.push(Value::from(i));
+                    paths(x, here, out);
+                    here.pop();
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn at<'a>(v: &'a mut Value, path: &[Value]) -> &'a mut Value {
+        path.iter().fold(v, |v, seg| match seg {
+            Value::String(k) => &mut v[k.as_str()],
+            _ => &mut v[seg.as_u64().unwrap() as usize],
+        })
+    }
+
+    /// One random change of the document: a number made extreme, a value
+    /// replaced (by "NaN", a huge list, a long string, an empty list or
+    /// object, null), a key dropped. Returns the text of a key to
+    /// duplicate, if that was the change.
+    fn mutate(doc: &mut Value, rng: &mut Rng) -> Option<String> {
+        let mut all = Vec::new();
+        paths(doc, &mut Vec::new(), &mut all);
+        let path = all[rng.random_range(0..all.len())].clone();
+        let v = at(doc, &path);
+        match rng.random_range(0..10) {
+            0..=3 if v.is_number() => {
+                let x = NUMBERS[rng.random_range(0..NUMBERS.len())];
+                *v = serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number);
+            }
+            0..=3 => *v = Value::from(NUMBERS[rng.random_range(0..NUMBERS.len())]),
+            4 => *v = Value::String("NaN".into()),
+            5 => *v = Value::Array(vec![Value::from(0); 20_000]),
+            6 => *v = Value::String("x".repeat(100_000)),
+            7 => {
+                *v = [
+                    Value::Array(vec![]),
+                    Value::Object(Default::default()),
+                    Value::Null,
+                    Value::Bool(true),
+                ][rng.random_range(0..4)]
+                .clone()
+            }
+            8 => {
+                if let Value::Object(m) = v {
+                    if !m.is_empty() {
+                        let k = m.keys().nth(rng.random_range(0..m.len())).unwrap().clone();
+                        m.shift_remove(&k);
+                    }
+                }
+            }
+            _ => {
+                if let Value::Object(m) = v {
+                    if let Some((k, x)) = m.iter().next() {
+                        return Some(format!("{}:{}", Value::String(k.clone()), x));
+                    }
+                }
+            }
+        }
+        None
+    }
+
+    /// The document's text after a few mutations, sometimes truncated or
+    /// with text appended.
+    fn mutated_text(doc: &Value, seed: u64) -> String {
+        let mut rng = rng_for(seed, 0xF022);
+        let mut doc = doc.clone();
+        let mut dup = None;
+        for _ in 0..rng.random_range(1..4) {
+            if let Some(d) = mutate(&mut doc, &mut rng) {
+                dup = Some(d);
+            }
+        }
+        let mut text = doc.to_string();
+        if let Some(entry) = dup {
+            // Repeat the object's first entry: `{"a":1` becomes `{"a":1,"a":1`.
+            if let Some(i) = text.find(&format!("{{{entry}")) {
+                text.insert_str(i + 1, &format!("{entry},"));
+            }
+        }
+        match rng.random_range(0..10) {
+            0 => {
+                let mut cut = rng.random_range(0..text.len());
+                while !text.is_char_boundary(cut) {
+                    cut -= 1;
+                }
+                text.truncate(cut);
+            }
+            1 => text.push_str(" {\"name\": \"second\"}"),
+            _ => {}
+        }
+        text
+    }
+
+    /// `PROPTEST_RNG_SEED` (a number, or `random`), else a fixed seed.
+    fn seed_from_env() -> proptest::test_runner::RngSeed {
+        use proptest::test_runner::RngSeed;
+        match std::env::var("PROPTEST_RNG_SEED").as_deref() {
+            Ok("random") => RngSeed::Random,
+            Ok(s) => s.parse().unwrap_or(RngSeed::Fixed(17)),
+            Err(_) => RngSeed::Fixed(17),
+        }
+    }
+
+    fn assert_field_error(e: &str, what: &str) {
+        let (field, message) = e.split_once(": ").unwrap_or(("", e));
+        assert!(
+            !field.is_empty() && !message.is_empty(),
+            "{what}: no field in `{e}`"
+        );
+        assert!(e.len() <= 1500, "{what}: a {} character message", e.len());
+    }
+
+    fn scenario_docs() -> Vec<(String, Value)> {
+        SCENARIOS
+            .iter()
+            .map(|f| {
+                let p = super::root().join("scenarios").join(f);
+                let text = std::fs::read_to_string(&p).unwrap();
+                (f.to_string(), serde_json::from_str(&text).unwrap())
+            })
+            .collect()
+    }
+
+    proptest! {
+        // A fixed seed: the same 300 cases on every run (CI stays
+        // deterministic); PROPTEST_RNG_SEED=random and PROPTEST_CASES=5000
+        // explore more.
+        #![proptest_config(ProptestConfig {
+            cases: std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(300),
+            rng_seed: seed_from_env(),
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        })]
+
+        #[test]
+        fn mutated_scenarios_load_or_name_the_field(pick in 0..SCENARIOS.len(), seed in any::<u64>()) {
+            thread_local! {
+                static DOCS: Vec<(String, Value)> = scenario_docs();
+                static REGISTRY: Registry = Registry::with_builtins();
+            }
+            let (name, doc) = DOCS.with(|d| d[pick].clone());
+            let text = mutated_text(&doc, seed);
+            let base = super::root().join("scenarios");
+            let t0 = Instant::now();
+            let res = REGISTRY.with(|r| versa::scenario::from_str_in(&text, r, Some(&base)));
+            let took = t0.elapsed();
+            prop_assert!(took < Duration::from_secs(10), "{name} (seed {seed}): {took:?}");
+            match res {
+                Ok(l) => prop_assert!(l.scenario.steps() <= Scenario::MAX_STEPS),
+                Err(e) => assert_field_error(&e.to_string(), &format!("{name} (seed {seed})")),
+            }
+        }
+
+        #[test]
+        fn mutated_contract_files_load_or_name_the_field(seed in any::<u64>()) {
+            let good = std::fs::read_to_string(super::files().join("contract-good.json")).unwrap();
+            let doc: Value = serde_json::from_str(&good).unwrap();
+            let text = mutated_text(&doc, seed);
+            match Contract::from_json(&text) {
+                Ok(c) => {
+                    // A contract that loads can be used: on data, and as a sensor.
+                    let d = Dataset::read_csv(&super::files().join("data-good.csv")).unwrap();
+                    let _ = c.conformance(&d);
+                    let region = c.region.clone();
+                    let s = versa::sensors::ContractSensor::new(std::sync::Arc::new(c));
+                    let _ = versa::sensors::Sensor::observe_set(&s, 0.0, region.intervals());
+                }
+                Err(e) => assert_field_error(&e.to_string(), &format!("seed {seed}")),
+            }
+        }
+
+        #[test]
+        fn mutated_data_files_load_or_say_why(seed in any::<u64>()) {
+            let good = std::fs::read_to_string(super::files().join("data-good.csv")).unwrap();
+            let mut rng = rng_for(seed, 0xC5F);
+            let mut lines: Vec<String> = good.lines().map(str::to_string).collect();
+            for _ in 0..rng.random_range(1..4) {
+                // The magic line now and then, the header and rows mostly.
+                let l = if rng.random_range(0..8) == 0 { 0 } else { rng.random_range(1..lines.len()) };
+                let mut cells: Vec<String> = lines[l].split(',').map(str::to_string).collect();
+                let c = rng.random_range(0..cells.len());
+                match rng.random_range(0..7) {
+                    0 => {
+                        let bad = ["NaN", "inf", "-inf", "1e308", "", "abc", "1e999", "0x10", "-0"];
+                        cells[c] = bad[rng.random_range(0..bad.len())].to_string();
+                    }
+                    1 => {
+                        let dup = cells[c].clone();
+                        cells.push(dup);
+                    }
+                    2 => {
+                        cells.remove(c);
+                    }
+                    3 if lines.len() > 1 => {
+                        lines.remove(l);
+                        continue;
+                    }
+                    4 => cells[c] = "x".repeat(100_000),
+                    5 => cells.swap(0, c),
+                    _ => lines.push(lines[lines.len() - 1].clone()),
+                }
+                if l < lines.len() {
+                    lines[l] = cells.join(",");
+                }
+            }
+            let text = lines.join("\n");
+            let path = std::path::Path::new("fuzz.csv");
+            match Dataset::from_csv_str(&text, path) {
+                Ok(d) => {
+                    prop_assert!(!d.is_empty());
+                    prop_assert!(d.states().iter().all(|v| v.is_finite()));
+                    let c = Contract::load(&super::files().join("contract-good.json")).unwrap();
+                    let _ = c.conformance(&d);
+                }
+                Err(e) => {
+                    let m = e.to_string();
+                    prop_assert!(m.starts_with("fuzz.csv: ") && m.len() <= 1500, "{}", m.len());
+                }
+            }
+        }
+    }
+}
