@@ -191,7 +191,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             seed: Some(11),
         },
     );
-    let (inside, total) = points_in_tubes(&report.partitions, &sims.runs, loaded.scenario.dt);
+    let (inside, total) = report.points_in_tubes(&sims.runs);
     assert_eq!(
         inside,
         total,

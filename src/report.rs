@@ -1,16 +1,81 @@
 //! The result file (`result.json`): an analysis's typed result with its
 //! provenance, everything a plot needs, and nothing that needs a rerun.
 //! The format is documented in `docs/result-format.md`.
+//!
+//! A report is built at full detail ([`Report::from_verify`] and the like);
+//! [`Report::compact`] bounds it for a file: each tube merged to at most
+//! [`Detail::tube_boxes`] boxes (each stored box encloses the boxes it
+//! replaces, in state and in time), each trace thinned to about
+//! [`Detail::trace_points`] rows.
+
+pub mod json;
+mod records;
+#[cfg(test)]
+mod tests;
+mod thin;
+mod tubes;
 
 use std::collections::BTreeMap;
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
+
+pub use records::{NodeRecord, PartitionRecord, TreeRecord, TubeRecord};
+pub(crate) use thin::keep_indices as thin_indices;
+pub use tubes::{StoredTube, TubeError};
 
 use crate::analysis::{
-    Counterexample, FalsifyResult, Partition, SimulateResult, Verdict, VerifyResult, VerifyStats,
+    Counterexample, FalsifyResult, SimulateResult, Verdict, VerifyResult, VerifyStats,
 };
 use crate::hybrid::{Run, Scenario};
 use crate::reach::{Guarantee, Requirement};
+
+/// How much of the tubes and traces a result file keeps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Detail {
+    /// Most boxes per tube (`None`: one per grid step, as computed).
+    pub tube_boxes: Option<usize>,
+    /// Most rows per trace, about (`None`: every row); see [`Report::compact`].
+    pub trace_points: Option<usize>,
+}
+
+impl Detail {
+    /// Every box and every trace row.
+    pub const FULL: Detail = Detail {
+        tube_boxes: None,
+        trace_points: None,
+    };
+
+    /// What `versa` writes unless told `--full-detail`: 300 boxes per tube, 2000 rows per trace.
+    pub const COMPACT: Detail = Detail {
+        tube_boxes: Some(300),
+        trace_points: Some(2000),
+    };
+
+    /// The detail left after compacting `self` to `other`: the smaller bounds.
+    fn and(self, other: Detail) -> Detail {
+        let min = |a: Option<usize>, b: Option<usize>| match (a, b) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        Detail {
+            tube_boxes: min(self.tube_boxes, other.tube_boxes),
+            trace_points: min(self.trace_points, other.trace_points),
+        }
+    }
+}
+
+fn full_detail() -> Detail {
+    Detail::FULL
+}
+
+/// Trace rows, with `null` (how JSON writes a non-finite number) read as NaN.
+fn nullable_rows<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Vec<f64>>, D::Error> {
+    let rows = <Vec<Vec<Option<f64>>>>::deserialize(d)?;
+    Ok(rows
+        .into_iter()
+        .map(|r| r.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+        .collect())
+}
 
 /// Provenance of a result.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -59,9 +124,13 @@ pub struct TraceRecord {
     /// Whether the run satisfied the requirement.
     pub satisfied: bool,
     /// `[t, x1, ..., xn]` rows.
+    #[serde(deserialize_with = "nullable_rows")]
     pub points: Vec<Vec<f64>>,
     /// Mode at each row.
     pub modes: Vec<String>,
+    /// When the rows were thinned for the file: how many there were.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thinned_from: Option<usize>,
 }
 
 /// Counts and timing common to every analysis.
@@ -112,11 +181,14 @@ pub struct Report {
     pub summary: Summary,
     /// Preferred plot axes.
     pub plot: PlotHint,
+    /// What the file keeps of the tubes and traces (files without it keep everything).
+    #[serde(default = "full_detail")]
+    pub detail: Detail,
     /// Simulation traces (every run for `simulate`; a few for display otherwise).
     pub traces: Vec<TraceRecord>,
     /// Leaf partitions with their reach trees (`verify`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub partitions: Vec<Partition>,
+    pub partitions: Vec<PartitionRecord>,
     /// Evidence for `unsafe`.
     pub counterexample: Option<Counterexample>,
     /// `verify` statistics.
@@ -148,6 +220,7 @@ pub fn trace_records(runs: &[Run]) -> Vec<TraceRecord> {
                 satisfied: r.satisfied,
                 points: t.points.clone(),
                 modes: t.modes.clone(),
+                thinned_from: None,
             })
         })
         .collect()
@@ -194,6 +267,7 @@ impl Report {
             requirement: scn.requirement.clone(),
             summary: Summary::default(),
             plot: PlotHint::default(),
+            detail: Detail::FULL,
             traces: Vec::new(),
             partitions: Vec::new(),
             counterexample: None,
@@ -202,7 +276,8 @@ impl Report {
         }
     }
 
-    /// The report of a `verify` run, with `display` runs to draw beside the tubes.
+    /// The report of a `verify` run, with `display` runs to draw beside the
+    /// tubes, at full detail (see [`Report::compact`]).
     pub fn from_verify(scn: &Scenario, res: VerifyResult, display: &[Run]) -> Report {
         let mut r = Report::base(scn, "verify", res.verdict, res.guarantee);
         r.summary = Summary {
@@ -217,7 +292,7 @@ impl Report {
             runs.push(c.run.clone());
         }
         r.traces = trace_records(&runs);
-        r.partitions = res.partitions;
+        r.partitions = res.partitions.iter().map(PartitionRecord::from).collect();
         r.counterexample = res.counterexample;
         r.verify_stats = Some(res.stats);
         r
@@ -317,5 +392,87 @@ impl Report {
         r.counterexample = res.counterexample.clone();
         r.falsify = Some(res);
         r
+    }
+}
+
+/// Bound a run's traces for a file, as [`Report::compact`] does.
+pub fn compact_run(run: &mut Run, detail: Detail) {
+    for t in &mut run.traces {
+        thin::thin(&mut t.points, &mut t.modes, detail.trace_points);
+    }
+}
+
+impl Report {
+    /// Bound the report for a file. Each tube with more than
+    /// `detail.tube_boxes` boxes is merged to at most that many: runs of
+    /// consecutive boxes become their hull, in state and over the union of
+    /// their time spans (all tubes of a node over the same time bins), so a
+    /// stored box encloses everything the boxes it replaces did. Each trace
+    /// (display runs, the counterexample, falsify's runs) with more than
+    /// `detail.trace_points` rows keeps at most about that many (at least 8
+    /// per value of a row): per bucket of consecutive rows the first, the
+    /// last and the rows where each state is smallest and largest, and the
+    /// rows on both sides of every mode switch. Rows with a non-finite value
+    /// (a diverged run's last row) are dropped in any case: JSON cannot
+    /// hold them. [`Detail::FULL`] keeps everything else.
+    pub fn compact(&mut self, detail: Detail) {
+        let dt = self.scenario.dt;
+        if let Some(max) = detail.tube_boxes {
+            for p in &mut self.partitions {
+                p.merge_tubes(max, dt);
+            }
+        }
+        for t in &mut self.traces {
+            let before = thin::thin(&mut t.points, &mut t.modes, detail.trace_points);
+            t.thinned_from = t.thinned_from.or(before);
+        }
+        let runs = self.counterexample.iter_mut().map(|c| &mut c.run).chain(
+            self.falsify.iter_mut().flat_map(|f| {
+                std::iter::once(&mut f.best_run)
+                    .chain(f.counterexample.iter_mut().map(|c| &mut c.run))
+            }),
+        );
+        for run in runs {
+            compact_run(run, detail);
+        }
+        self.detail = self.detail.and(detail);
+    }
+
+    /// How many points of `runs` lie in the report's tubes, of how many: a
+    /// point at time `t` of an agent in a mode counts when a box of a tube
+    /// of that agent in that mode, whose span contains `t` (up to a node's
+    /// `lag` earlier), contains it. Merged tubes keep every point their
+    /// boxes held.
+    pub fn points_in_tubes(&self, runs: &[Run]) -> (usize, usize) {
+        let dt = self.scenario.dt;
+        let t_tol = if dt > 0.0 { 1e-6 * dt } else { 1e-9 };
+        let nodes: Vec<&NodeRecord> = self
+            .partitions
+            .iter()
+            .filter_map(|p| p.tree.as_ref())
+            .flat_map(|t| &t.nodes)
+            .collect();
+        let mut inside = 0;
+        let mut total = 0;
+        for run in runs {
+            for tr in &run.traces {
+                for (p, mode) in tr.points.iter().zip(&tr.modes) {
+                    let Some((&t, x)) = p.split_first() else {
+                        continue;
+                    };
+                    let tol = 1e-9 * (1.0 + x.iter().fold(0.0f64, |m, v| m.max(v.abs())));
+                    let hit = nodes.iter().any(|n| {
+                        n.agents.iter().any(|na| {
+                            na.agent == tr.agent
+                                && na.mode == *mode
+                                && na.boxes.contains(t - n.lag - t_tol, t + t_tol, x, tol)
+                        })
+                    });
+                    total += 1;
+                    inside += hit as usize;
+                }
+            }
+        }
+        (inside, total)
     }
 }

@@ -324,6 +324,70 @@ fn plot_rejects_unknown_variables_and_bad_files() {
 }
 
 #[test]
+fn result_files_merge_tubes_unless_told_to_keep_every_box() {
+    let tube_lengths = |r: &Report| -> Vec<usize> {
+        r.partitions
+            .iter()
+            .filter_map(|p| p.tree.as_ref())
+            .flat_map(|t| &t.nodes)
+            .flat_map(|n| &n.agents)
+            .map(|a| a.boxes.len())
+            .collect()
+    };
+    let size = |d: &Path| std::fs::metadata(d.join("result.json")).unwrap().len();
+    // Van der Pol over 7 s at dt = 0.01: 700 boxes per tube.
+    let full = out_dir("full-detail");
+    let o = versa(&[
+        "verify",
+        "scenarios/vanderpol.json",
+        "--out",
+        full.to_str().unwrap(),
+        "--full-detail",
+    ]);
+    assert!(o.status.success());
+    let r = read_report(&full);
+    assert!(
+        tube_lengths(&r).iter().all(|&n| n == 700),
+        "{:?}",
+        tube_lengths(&r)
+    );
+    assert_eq!(r.detail, versa::report::Detail::FULL);
+    let few = out_dir("tube-boxes");
+    let o = versa(&[
+        "verify",
+        "scenarios/vanderpol.json",
+        "--out",
+        few.to_str().unwrap(),
+        "--tube-boxes",
+        "50",
+    ]);
+    assert!(o.status.success());
+    let c = read_report(&few);
+    assert!(
+        tube_lengths(&c).iter().all(|&n| n <= 50 && n > 25),
+        "{:?}",
+        tube_lengths(&c)
+    );
+    assert_eq!(c.detail.tube_boxes, Some(50));
+    assert!(
+        size(&few) * 5 < size(&full),
+        "{} vs {}",
+        size(&few),
+        size(&full)
+    );
+    let node = &c.partitions[0].tree.as_ref().unwrap().nodes[0].agents[0];
+    assert_eq!(node.merged_from, Some(700));
+    let o = versa(&[
+        "verify",
+        "scenarios/vanderpol.json",
+        "--full-detail",
+        "--tube-boxes",
+        "5",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
 fn contract_learn_then_check_then_verify_with_the_file() {
     let d = out_dir("contract");
     let o = versa(&[
@@ -600,6 +664,25 @@ fn darepc_writes_its_result_caches_its_data_and_refuses_a_scenario_without_obser
     assert_eq!(r["timing"]["data"], "sampled");
     let kept = r["result"]["environment"]["kept"].as_u64().unwrap();
     assert!(kept > 0 && kept < 70, "{kept} cells kept");
+    // Its tubes are stored as verify's are: 1200 grid boxes merged to at most 300.
+    assert_eq!(r["detail"]["tube_boxes"], 300);
+    let parts: Vec<versa::report::PartitionRecord> =
+        serde_json::from_value(r["result"]["partitions"].clone()).unwrap();
+    let tubes: Vec<&versa::report::TubeRecord> = parts
+        .iter()
+        .filter_map(|p| p.tree.as_ref())
+        .flat_map(|t| &t.nodes)
+        .flat_map(|n| &n.agents)
+        .collect();
+    assert!(!tubes.is_empty());
+    for t in tubes {
+        assert!(
+            t.boxes.len() <= 300 && t.boxes.len() > 200,
+            "{}",
+            t.boxes.len()
+        );
+        assert_eq!(t.merged_from, Some(1200));
+    }
     assert!(versa::contracts::Contract::load(&d.join("contract.json")).is_ok());
     // A second run reuses the samples and gives the same contract.
     let o = versa(&args);

@@ -14,6 +14,7 @@ use crate::analysis::{Verdict, VerifyResult, VerifyStats};
 use crate::contracts::Dataset;
 use crate::plot::{self, PlotOptions};
 use crate::reach::RequirementItem;
+use crate::report::{compact_run, Detail, PartitionRecord};
 use crate::report::{fnv1a_hex, Report};
 use crate::scenario::Registry;
 
@@ -35,9 +36,66 @@ struct CacheKey {
 struct DarepcFile<'a> {
     scenario: String,
     scenario_hash: String,
-    result: &'a DarepcResult,
-    validation: Option<&'a Validation>,
+    result: StoredResult<'a>,
+    validation: Option<Validation>,
     timing: Timing,
+    /// What the file keeps of the tubes and traces.
+    detail: Detail,
+}
+
+/// A [`DarepcResult`] as the file stores it: its tubes as [`PartitionRecord`]s
+/// (merged to the file's detail), the rest as it is.
+#[derive(Serialize)]
+struct StoredResult<'a> {
+    verdict: &'a Verdict,
+    guarantee: &'a crate::reach::Guarantee,
+    environment: &'a crate::analysis::darepc::EnvironmentResult,
+    contract: &'a crate::contracts::Contract,
+    training: &'a crate::contracts::Conformance,
+    validation: &'a crate::contracts::Conformance,
+    partitions: Vec<PartitionRecord>,
+    counterexample: &'a Option<crate::analysis::darepc::SetCounterexample>,
+    steps: &'a [crate::analysis::darepc::Step],
+    stats: &'a crate::analysis::darepc::DarepcStats,
+}
+
+impl<'a> StoredResult<'a> {
+    fn new(res: &'a DarepcResult, detail: Detail, dt: f64) -> StoredResult<'a> {
+        // Destructured in full: a new field of `DarepcResult` must be placed here.
+        let DarepcResult {
+            verdict,
+            guarantee,
+            environment,
+            contract,
+            training,
+            validation,
+            partitions,
+            counterexample,
+            steps,
+            stats,
+        } = res;
+        StoredResult {
+            verdict,
+            guarantee,
+            environment,
+            contract,
+            training,
+            validation,
+            partitions: PartitionRecord::stored(partitions, detail.tube_boxes, dt),
+            counterexample,
+            steps,
+            stats,
+        }
+    }
+}
+
+/// The validation with its runs' traces bounded as `detail` says.
+fn stored_validation(v: &Validation, detail: Detail) -> Validation {
+    let mut v = v.clone();
+    for r in v.inside.iter_mut().chain(v.outside.iter_mut()) {
+        compact_run(&mut r.run, detail);
+    }
+    v
 }
 
 #[derive(Clone, Copy, Serialize)]
@@ -52,6 +110,8 @@ struct Timing {
 
 /// Settings from the command line.
 pub struct Flags {
+    /// What result.json keeps of the tubes and traces.
+    pub detail: Detail,
     /// The scenario.
     pub scenario: PathBuf,
     /// Output directory.
@@ -202,6 +262,7 @@ pub fn run(f: Flags, registry: &Registry) -> Result<Option<Verdict>> {
         validation.as_ref(),
         timing,
         &hash,
+        f.detail,
     )?;
     summary(&res, validation.as_ref(), timing, &written);
     Ok(Some(res.verdict))
@@ -331,17 +392,20 @@ fn write(
     validation: Option<&Validation>,
     timing: Timing,
     hash: &str,
+    detail: Detail,
 ) -> Result<Vec<PathBuf>> {
     let file = DarepcFile {
         scenario: scenario.display().to_string(),
         scenario_hash: hash.to_string(),
-        result: res,
-        validation,
+        result: StoredResult::new(res, detail, loaded.scenario.dt),
+        validation: validation.map(|v| stored_validation(v, detail)),
         timing,
+        detail,
     };
     let mut written = vec![dir.join("result.json"), dir.join("contract.json")];
-    std::fs::write(&written[0], serde_json::to_string_pretty(&file)? + "\n")
+    crate::report::json::write_file(&written[0], &file)
         .with_context(|| format!("cannot write {}", written[0].display()))?;
+    drop(file);
     res.contract.save(&written[1])?;
     let env = dir.join("environment.svg");
     let title = format!(
@@ -384,6 +448,8 @@ fn write(
     let mut report = Report::from_verify(&loaded.scenario, as_verify, &runs);
     report.analysis = "darepc".into();
     report.plot = loaded.plot.clone();
+    // The figures show what the file keeps.
+    report.compact(detail);
     let (x, y) = plot::default_axes(&report);
     let mut axes = vec![(x.clone(), y.clone())];
     // Each variable a requirement box bounds, over time.

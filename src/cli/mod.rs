@@ -35,7 +35,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use crate::analysis::{falsify, simulate, verify, SimulateOptions, Verdict};
 use crate::plot::{self, PlotOptions};
-use crate::report::{fnv1a_hex, Report};
+use crate::report::{fnv1a_hex, Detail, Report};
 use crate::scenario::{self, Loaded, Registry};
 
 /// Simulation-based reachability for hybrid, vision-in-the-loop control systems.
@@ -189,6 +189,26 @@ struct Common {
     /// Output directory (default: `out/<scenario name>`).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Keep every tube box and trace row in result.json (default: each tube merged to `--tube-boxes` boxes that enclose the originals, each trace thinned to about 2000 rows).
+    #[arg(long)]
+    full_detail: bool,
+    /// Most boxes per tube in result.json.
+    #[arg(long, default_value_t = 300, conflicts_with = "full_detail", value_parser = clap::value_parser!(u64).range(1..))]
+    tube_boxes: u64,
+}
+
+impl Common {
+    /// What result.json keeps.
+    fn detail(&self) -> Detail {
+        if self.full_detail {
+            Detail::FULL
+        } else {
+            Detail {
+                tube_boxes: Some(usize::try_from(self.tube_boxes).unwrap_or(usize::MAX)),
+                ..Detail::COMPACT
+            }
+        }
+    }
 }
 
 /// `versa`'s `main` with the agent and observer kinds of `registry`: parse
@@ -248,6 +268,7 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
             pr,
         } => match darepc::run(
             darepc::Flags {
+                detail: common.detail(),
                 convergence,
                 pr,
                 scenario: common.scenario,
@@ -390,13 +411,14 @@ fn finish(common: &Common, loaded: &Loaded, mut report: Report) -> Result<Verdic
     report.scenario.file = Some(common.scenario.display().to_string());
     report.scenario.file_hash = Some(fnv1a_hex(&text));
     report.plot = loaded.plot.clone();
+    report.compact(common.detail());
     let dir = common
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(sanitize(&loaded.scenario.name)));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let result = dir.join("result.json");
-    std::fs::write(&result, serde_json::to_string_pretty(&report)?)
+    crate::report::json::write_file(&result, &report)
         .with_context(|| format!("cannot write {}", result.display()))?;
     let mut written = vec![result];
     let (x, y) = plot::default_axes(&report);

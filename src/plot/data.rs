@@ -4,12 +4,28 @@ use std::collections::BTreeMap;
 
 use super::span::{pad, Rect, Span};
 use super::{resolve_var, Axis, Var};
-use crate::hybrid::{NodeAgent, ReachNode};
 use crate::reach::RequirementItem;
-use crate::report::Report;
+use crate::report::{NodeRecord, Report, TubeRecord};
 
 /// Most tube boxes drawn one by one; beyond, consecutive boxes are merged.
 const MAX_BOXES: usize = 4000;
+
+/// Most points drawn per trace; beyond, min/max decimation.
+const MAX_TRACE_POINTS: usize = 4000;
+
+/// Most tube colours named in the legend (the last one then stands for the rest).
+const MAX_TUBE_LABELS: usize = 8;
+
+/// Most characters of a name drawn.
+const MAX_NAME: usize = 60;
+
+/// `s` cut to `n` characters, with an ellipsis when cut.
+pub(crate) fn clip_text(s: &str, n: usize) -> String {
+    match s.char_indices().nth(n) {
+        Some((i, _)) => format!("{}…", &s[..i]),
+        None => s.to_string(),
+    }
+}
 
 /// Connected pieces of a curve (split where a value is not finite).
 pub(crate) type Segments = Vec<Vec<(f64, f64)>>;
@@ -39,7 +55,7 @@ pub(crate) struct Scene {
     data_y: Span,
 }
 
-fn node_agent<'a>(report: &Report, n: &'a ReachNode, a: usize) -> Option<&'a NodeAgent> {
+fn node_agent<'a>(report: &Report, n: &'a NodeRecord, a: usize) -> Option<&'a TubeRecord> {
     let id = &report.agents.get(a)?.id;
     n.agents.iter().find(|na| &na.agent == id)
 }
@@ -51,12 +67,29 @@ fn row_value(var: Var, row: &[f64]) -> f64 {
     }
 }
 
-/// Pair rows by index into curve pieces.
+/// Pair rows by index into curve pieces (at most [`MAX_TRACE_POINTS`]
+/// points in all, by min/max decimation).
 fn pair_rows(x: Var, y: Var, xs: &[Vec<f64>], ys: &[Vec<f64>]) -> Segments {
+    let pairs: Vec<(f64, f64)> = xs
+        .iter()
+        .zip(ys)
+        .map(|(rx, ry)| (row_value(x, rx), row_value(y, ry)))
+        .collect();
+    let finite = |i: usize| pairs[i].0.is_finite() && pairs[i].1.is_finite();
+    let keep = crate::report::thin_indices(
+        pairs.len(),
+        3,
+        |i, j| match j {
+            1 => Some(pairs[i].0),
+            2 => Some(pairs[i].1),
+            _ => None,
+        },
+        |i| finite(i) != finite(i - 1),
+        MAX_TRACE_POINTS,
+    );
     let mut out: Segments = Vec::new();
     let mut cur = Vec::new();
-    for (rx, ry) in xs.iter().zip(ys) {
-        let p = (row_value(x, rx), row_value(y, ry));
+    for p in keep.into_iter().map(|i| pairs[i]) {
         if p.0.is_finite() && p.1.is_finite() {
             cur.push(p);
         } else if !cur.is_empty() {
@@ -108,23 +141,19 @@ impl Scene {
     }
 
     fn collect_tubes(&mut self, report: &Report, x: Var, y: Var) {
+        // Boxes are drawn per box of the colour agent's tube; the other
+        // agent's (if any) interval is the hull of its boxes over that span.
         let ca = y.agent().or(x.agent()).unwrap_or(0);
-        let needed = [x.agent(), y.agent(), Some(ca)];
-        let nodes: Vec<&ReachNode> = report
+        let nodes: Vec<&NodeRecord> = report
             .partitions
             .iter()
             .filter_map(|p| p.tree.as_ref())
             .flat_map(|t| &t.nodes)
             .collect();
-        let len = |n: &ReachNode| {
-            needed
-                .iter()
-                .flatten()
-                .map(|&a| node_agent(report, n, a).map_or(0, |na| na.boxes.len()))
-                .min()
-                .unwrap_or(0)
-        };
-        let total: usize = nodes.iter().map(|n| len(n)).sum();
+        let total: usize = nodes
+            .iter()
+            .map(|n| node_agent(report, n, ca).map_or(0, |na| na.boxes.len()))
+            .sum();
         let group = if total > MAX_BOXES {
             total.div_ceil(MAX_BOXES)
         } else {
@@ -132,26 +161,34 @@ impl Scene {
         };
         let known_modes = &report.agents[ca].modes;
         let mut modes: Vec<String> = Vec::new();
+        let mut seen: std::collections::HashSet<&str> = std::collections::HashSet::new();
         let mut raw: Vec<(String, Rect)> = Vec::new();
         for n in nodes {
-            let len = len(n);
             let Some(cn) = node_agent(report, n, ca) else {
                 continue;
             };
+            let len = cn.boxes.len();
             let iv = |v: Var, i: usize| -> [f64; 2] {
+                let (t0, t1) = cn.boxes.time(i);
                 match v {
-                    Var::Time => {
-                        let (t0, t1) = cn.boxes.time(i);
-                        [t0, t1]
+                    Var::Time => [t0, t1],
+                    Var::State { agent, index } if agent == ca => cn
+                        .boxes
+                        .lo(i)
+                        .get(index)
+                        .zip(cn.boxes.hi(i).get(index))
+                        .map_or([f64::NAN; 2], |(l, h)| [*l, *h]),
+                    Var::State { agent, index } => {
+                        // The other agent's boxes over the span's interior
+                        // (boxes that only touch its ends are not needed).
+                        let e = 1e-6 * (t1 - t0);
+                        node_agent(report, n, agent)
+                            .and_then(|na| na.boxes.hull_during(index, t0 + e, t1 - e))
+                            .unwrap_or([f64::NAN; 2])
                     }
-                    Var::State { agent, index } => node_agent(report, n, agent)
-                        .and_then(|na| {
-                            Some([*na.boxes.lo(i).get(index)?, *na.boxes.hi(i).get(index)?])
-                        })
-                        .unwrap_or([f64::NAN; 2]),
                 }
             };
-            if len > 0 && !modes.contains(&cn.mode) {
+            if len > 0 && seen.insert(cn.mode.as_str()) {
                 modes.push(cn.mode.clone());
             }
             let mut start = 0;
@@ -171,25 +208,37 @@ impl Scene {
             }
         }
         // Colours follow the agent's mode order, then order of appearance.
-        let rank = |m: &String| {
-            known_modes
-                .iter()
-                .position(|k| k == m)
-                .unwrap_or(usize::MAX)
-        };
+        let mut known: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
+        for (i, k) in known_modes.iter().enumerate() {
+            known.entry(k.as_str()).or_insert(i);
+        }
+        let rank = |m: &String| known.get(m.as_str()).copied().unwrap_or(usize::MAX);
         let mut order: Vec<(usize, usize, String)> = modes
             .into_iter()
             .enumerate()
             .map(|(i, m)| (rank(&m), i, m))
             .collect();
         order.sort();
-        let id = &report.agents[ca].id;
+        let id = clip_text(&report.agents[ca].id, MAX_NAME);
         self.tube_labels = order
             .iter()
-            .map(|(_, _, m)| format!("tube: {id}/{m}"))
+            .map(|(_, _, m)| format!("tube: {id}/{}", clip_text(m, MAX_NAME)))
+            .collect();
+        if self.tube_labels.len() > MAX_TUBE_LABELS {
+            // The last colour stands for every further mode.
+            let rest = self.tube_labels.len() - (MAX_TUBE_LABELS - 1);
+            self.tube_labels.truncate(MAX_TUBE_LABELS - 1);
+            self.tube_labels
+                .push(format!("tube: {id}, {rest} more modes"));
+        }
+        let colours = self.tube_labels.len().max(1);
+        let colour: std::collections::HashMap<&str, usize> = order
+            .iter()
+            .enumerate()
+            .map(|(k, (_, _, m))| (m.as_str(), k.min(colours - 1)))
             .collect();
         for (m, r) in raw {
-            let k = order.iter().position(|(_, _, o)| *o == m).unwrap_or(0);
+            let k = colour.get(m.as_str()).copied().unwrap_or(0);
             self.include(&r);
             self.tubes.push((k, r));
         }
@@ -260,7 +309,7 @@ impl Scene {
         else {
             return;
         };
-        let iv = |p: &crate::analysis::Partition, a: usize, i: usize| {
+        let iv = |p: &crate::report::PartitionRecord, a: usize, i: usize| {
             p.init.get(a).and_then(|b| b.intervals().get(i).copied())
         };
         let init = report
@@ -430,16 +479,17 @@ fn range_during(report: &Report, v: Var, t: [f64; 2]) -> Option<[f64; 2]> {
         let Some(na) = node.agents.iter().find(|na| &na.agent == id) else {
             continue;
         };
-        for i in 0..na.boxes.len() {
-            let (t0, t1) = na.boxes.time(i);
-            if t1 >= t[0] && t0 <= t[1] {
-                add(na.boxes.lo(i)[index], na.boxes.hi(i)[index]);
-            }
+        if let Some([lo, hi]) = na.boxes.hull_during(index, t[0], t[1]) {
+            add(lo, hi);
         }
     }
     for tr in report.traces.iter().filter(|tr| &tr.agent == id) {
-        for p in tr.points.iter().filter(|p| p[0] >= t[0] && p[0] <= t[1]) {
-            add(p[1 + index], p[1 + index]);
+        for p in &tr.points {
+            if let (Some(&pt), Some(&v)) = (p.first(), p.get(1 + index)) {
+                if pt >= t[0] && pt <= t[1] {
+                    add(v, v);
+                }
+            }
         }
     }
     r

@@ -1,0 +1,184 @@
+//! Thinning traces for a result file: a cap on the rows of each trace,
+//! keeping per bucket of consecutive rows the first and last row and the
+//! rows where each state is smallest and largest (min/max decimation), and
+//! every mode switch (both rows of the doubled instant).
+
+/// The rows of a trace to keep, in order: every row when there are at most
+/// `cap`, else at most `max(cap, 8 × width)` rows (`width`: values per row)
+/// chosen as the module documentation says.
+pub(crate) fn keep_rows(points: &[Vec<f64>], modes: &[String], cap: usize) -> Vec<usize> {
+    let width = points.iter().map(Vec::len).max().unwrap_or(0);
+    keep_indices(
+        points.len(),
+        width,
+        |i, j| points[i].get(j).copied(),
+        |i| modes.get(i) != modes.get(i - 1),
+        cap,
+    )
+}
+
+/// Min/max decimation of `n` rows of `width` values (`value(i, j)`; none or
+/// NaN where missing): every row when `n <= cap`; else, in order, at most
+/// `max(cap, 8 × width)` rows: per bucket of consecutive rows its first and
+/// last and, for each value `j >= 1`, a row where it is smallest and one
+/// where it is largest; and the rows on both sides of each `switch(i)`
+/// (row `i` differs in kind from row `i - 1`) when there are at most a
+/// quarter of the cap of them.
+pub(crate) fn keep_indices(
+    n: usize,
+    width: usize,
+    value: impl Fn(usize, usize) -> Option<f64>,
+    switch: impl Fn(usize) -> bool,
+    cap: usize,
+) -> Vec<usize> {
+    if n <= cap {
+        return (0..n).collect();
+    }
+    let width = width.max(1);
+    // Per bucket: first, last, and the extremes of each value but the first.
+    let per_bucket = 2 * width;
+    let cap = cap.max(4 * per_bucket);
+    let mut keep: Vec<usize> = Vec::new();
+    let switches: Vec<usize> = (1..n)
+        .filter(|&i| switch(i))
+        .flat_map(|i| [i - 1, i])
+        .take(cap / 4 + 1)
+        .collect();
+    if switches.len() <= cap / 4 {
+        keep.extend(&switches);
+    }
+    let buckets = ((cap - keep.len()) / per_bucket).max(1);
+    let size = n.div_ceil(buckets);
+    let mut start = 0;
+    while start < n {
+        let end = (start + size).min(n);
+        keep.push(start);
+        keep.push(end - 1);
+        for j in 1..width {
+            let mut lo: Option<(f64, usize)> = None;
+            let mut hi: Option<(f64, usize)> = None;
+            for i in start..end {
+                if let Some(v) = value(i, j).filter(|v| !v.is_nan()) {
+                    if lo.is_none_or(|(m, _)| v < m) {
+                        lo = Some((v, i));
+                    }
+                    if hi.is_none_or(|(m, _)| v > m) {
+                        hi = Some((v, i));
+                    }
+                }
+            }
+            keep.extend(lo.map(|(_, i)| i));
+            keep.extend(hi.map(|(_, i)| i));
+        }
+        start = end;
+    }
+    keep.sort_unstable();
+    keep.dedup();
+    keep
+}
+
+/// Drop the rows with a non-finite value (JSON has no NaN or infinity: a
+/// diverged run's last row), then keep at most about `cap` rows (`None`:
+/// all) with [`keep_rows`]. Returns the number of rows before, when some
+/// were dropped.
+pub(crate) fn thin(
+    points: &mut Vec<Vec<f64>>,
+    modes: &mut Vec<String>,
+    cap: Option<usize>,
+) -> Option<usize> {
+    let before = points.len();
+    if points.iter().any(|r| r.iter().any(|v| !v.is_finite())) {
+        let finite: Vec<bool> = points
+            .iter()
+            .map(|r| r.iter().all(|v| v.is_finite()))
+            .collect();
+        select(points, modes, |i| finite[i]);
+    }
+    if let Some(cap) = cap {
+        let keep = keep_rows(points, modes, cap);
+        if keep.len() < points.len() {
+            let mut mark = vec![false; points.len()];
+            for i in keep {
+                mark[i] = true;
+            }
+            select(points, modes, |i| mark[i]);
+        }
+    }
+    (points.len() < before).then_some(before)
+}
+
+/// Keep the rows `i` (and their modes) for which `keep(i)`.
+fn select(points: &mut Vec<Vec<f64>>, modes: &mut Vec<String>, keep: impl Fn(usize) -> bool) {
+    let mut i = 0;
+    points.retain(|_| {
+        i += 1;
+        keep(i - 1)
+    });
+    let mut i = 0;
+    modes.retain(|_| {
+        i += 1;
+        keep(i - 1)
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn trace(n: usize) -> (Vec<Vec<f64>>, Vec<String>) {
+        let points: Vec<Vec<f64>> = (0..n)
+            .map(|i| {
+                let t = i as f64 * 1e-3;
+                vec![
+                    t,
+                    (7.0 * t).sin(),
+                    (3.0 * t).cos() + if i == 777_777 { 5.0 } else { 0.0 },
+                ]
+            })
+            .collect();
+        let modes = (0..n)
+            .map(|i| if i < n / 2 { "a" } else { "b" }.to_string())
+            .collect();
+        (points, modes)
+    }
+
+    #[test]
+    fn a_million_points_keep_their_extremes_and_the_switch() {
+        let (orig, orig_modes) = trace(1_000_000);
+        let (mut p, mut m) = (orig.clone(), orig_modes.clone());
+        assert_eq!(thin(&mut p, &mut m, Some(2000)), Some(1_000_000));
+        assert!(p.len() <= 2000 && p.len() > 1000, "{}", p.len());
+        assert_eq!(p.len(), m.len());
+        assert_eq!(p[0], orig[0]);
+        assert_eq!(p.last(), orig.last());
+        // Rows are original rows with their modes, in order.
+        assert!(p.windows(2).all(|w| w[0][0] < w[1][0]));
+        for (row, mode) in p.iter().zip(&m) {
+            let i = (row[0] / 1e-3).round() as usize;
+            assert_eq!(row, &orig[i]);
+            assert_eq!(mode, &orig_modes[i]);
+        }
+        // The extremes of each state, and both sides of the switch.
+        for j in 1..3 {
+            let max = orig.iter().map(|r| r[j]).fold(f64::MIN, f64::max);
+            let min = orig.iter().map(|r| r[j]).fold(f64::MAX, f64::min);
+            assert!(p.iter().any(|r| r[j] == max) && p.iter().any(|r| r[j] == min));
+        }
+        assert!(p.iter().any(|r| r == &orig[499_999]) && p.iter().any(|r| r == &orig[500_000]));
+    }
+
+    #[test]
+    fn short_traces_are_kept_and_non_finite_rows_dropped() {
+        let (mut p, mut m) = trace(100);
+        assert_eq!(thin(&mut p, &mut m, Some(2000)), None);
+        assert_eq!(p.len(), 100);
+        p[99][1] = f64::NAN;
+        assert_eq!(thin(&mut p, &mut m, None), Some(100));
+        assert_eq!((p.len(), m.len()), (99, 99));
+        // Malformed rows (short, mismatched modes) do not panic.
+        let mut p = vec![vec![], vec![1.0], vec![2.0, 3.0]];
+        let mut m = vec![];
+        keep_rows(&p, &m, 1);
+        thin(&mut p, &mut m, Some(1));
+    }
+}
