@@ -6,8 +6,10 @@
 //! [`Report::compact`] bounds it for a file: each tube merged to at most
 //! [`Detail::tube_boxes`] boxes (each stored box encloses the boxes it
 //! replaces, in state and in time), each trace thinned to about
-//! [`Detail::trace_points`] rows.
+//! [`Detail::trace_points`] rows. [`Report::from_json`] reads a file as
+//! untrusted input, with errors that name the path in the file.
 
+mod input;
 pub mod json;
 mod records;
 #[cfg(test)]
@@ -19,6 +21,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Deserializer, Serialize};
 
+pub use input::ReportError;
 pub use records::{NodeRecord, PartitionRecord, TreeRecord, TubeRecord};
 pub(crate) use thin::keep_indices as thin_indices;
 pub use tubes::{StoredTube, TubeError};

@@ -321,6 +321,49 @@ fn plot_rejects_unknown_variables_and_bad_files() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a Versa result file"));
+    // Broken result files: an error naming the path in the file, or a plot; never a panic or a hang.
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
+    let plot = |v: &serde_json::Value| {
+        let f = dir.join("broken.json");
+        std::fs::write(&f, v.to_string()).unwrap();
+        let start = std::time::Instant::now();
+        let o = versa(&[
+            "plot",
+            f.to_str().unwrap(),
+            "--out",
+            dir.join("z.svg").to_str().unwrap(),
+        ]);
+        assert!(start.elapsed().as_secs() < 20);
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let mut v = good.clone();
+    v["partitions"][0]["tree"]["nodes"][0]["agents"][0]["boxes"][7]["lo"] =
+        serde_json::json!([1.0]);
+    let (code, err) = plot(&v);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("partitions[0].tree.nodes[0].agents[0].boxes[7].lo: expected 2 values, got 1"),
+        "{err}"
+    );
+    let mut v = good.clone();
+    v["traces"][0]["points"][3] = serde_json::json!([0.03]);
+    let (code, err) = plot(&v);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("traces[0].points[3]: expected 3 values"),
+        "{err}"
+    );
+    let mut v = good.clone();
+    let boxes = &mut v["partitions"][0]["tree"]["nodes"][0]["agents"][0]["boxes"];
+    boxes[0]["hi"] = serde_json::json!([1e308, 1e308]);
+    boxes[1]["lo"] = serde_json::json!([-1e308, -1e308]);
+    let (code, err) = plot(&v);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("cannot plot osc.x"), "{err}");
 }
 
 #[test]

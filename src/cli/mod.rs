@@ -314,15 +314,20 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
         Command::Plot { result, x, y, out } => {
             let text = std::fs::read_to_string(&result)
                 .with_context(|| format!("cannot read {}", result.display()))?;
-            let report: Report = serde_json::from_str(&text)
-                .with_context(|| format!("{} is not a Versa result file", result.display()))?;
-            let (dx, dy) = plot::default_axes(&report);
-            let opts = PlotOptions {
-                x: x.unwrap_or(dx),
-                y: y.unwrap_or(dy),
-                ..PlotOptions::default()
-            };
-            plot::write_svg(&report, &opts, &out)?;
+            let svg = plot::plot_result(&text, x.as_deref(), y.as_deref()).map_err(|e| {
+                let hint = if matches!(e, plot::PlotError::Input(_)) && is_darepc_result(&text) {
+                    " (this is a `versa darepc` result: its tube plots are the tubes-*.svg beside it)"
+                } else {
+                    ""
+                };
+                match e {
+                    plot::PlotError::Input(_) => {
+                        anyhow::anyhow!("{} is not a Versa result file: {e}{hint}", result.display())
+                    }
+                    _ => anyhow::anyhow!("{}: {e}", result.display()),
+                }
+            })?;
+            std::fs::write(&out, svg).with_context(|| format!("cannot write {}", out.display()))?;
             println!("wrote {}", out.display());
             return Ok(ExitCode::SUCCESS);
         }
@@ -399,6 +404,12 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// Whether `text` looks like the result file of `versa darepc`.
+fn is_darepc_result(text: &str) -> bool {
+    serde_json::from_str::<serde_json::Value>(text)
+        .is_ok_and(|v| v.get("result").is_some() && v.get("timing").is_some())
 }
 
 fn load(path: &Path, registry: &Registry) -> Result<Loaded> {

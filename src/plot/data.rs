@@ -1,6 +1,6 @@
 //! What a plot draws, in data coordinates, gathered from a report.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap, HashSet};
 
 use super::span::{pad, Rect, Span};
 use super::{resolve_var, Axis, Var};
@@ -161,14 +161,17 @@ impl Scene {
         };
         let known_modes = &report.agents[ca].modes;
         let mut modes: Vec<String> = Vec::new();
-        let mut seen: std::collections::HashSet<&str> = std::collections::HashSet::new();
+        let mut seen: HashSet<&str> = HashSet::new();
         let mut raw: Vec<(String, Rect)> = Vec::new();
         for n in nodes {
             let Some(cn) = node_agent(report, n, ca) else {
                 continue;
             };
             let len = cn.boxes.len();
+            let of = |v: Var| v.agent().and_then(|a| node_agent(report, n, a));
+            let (xt, yt) = (of(x), of(y));
             let iv = |v: Var, i: usize| -> [f64; 2] {
+                let other = if v == x { xt } else { yt };
                 let (t0, t1) = cn.boxes.time(i);
                 match v {
                     Var::Time => [t0, t1],
@@ -178,11 +181,11 @@ impl Scene {
                         .get(index)
                         .zip(cn.boxes.hi(i).get(index))
                         .map_or([f64::NAN; 2], |(l, h)| [*l, *h]),
-                    Var::State { agent, index } => {
+                    Var::State { index, .. } => {
                         // The other agent's boxes over the span's interior
                         // (boxes that only touch its ends are not needed).
                         let e = 1e-6 * (t1 - t0);
-                        node_agent(report, n, agent)
+                        other
                             .and_then(|na| na.boxes.hull_during(index, t0 + e, t1 - e))
                             .unwrap_or([f64::NAN; 2])
                     }
@@ -208,7 +211,7 @@ impl Scene {
             }
         }
         // Colours follow the agent's mode order, then order of appearance.
-        let mut known: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
+        let mut known: HashMap<&str, usize> = HashMap::new();
         for (i, k) in known_modes.iter().enumerate() {
             known.entry(k.as_str()).or_insert(i);
         }
@@ -232,7 +235,7 @@ impl Scene {
                 .push(format!("tube: {id}, {rest} more modes"));
         }
         let colours = self.tube_labels.len().max(1);
-        let colour: std::collections::HashMap<&str, usize> = order
+        let colour: HashMap<&str, usize> = order
             .iter()
             .enumerate()
             .map(|(k, (_, _, m))| (m.as_str(), k.min(colours - 1)))
@@ -331,32 +334,55 @@ impl Scene {
     }
 
     fn collect_req_boxes(&mut self, report: &Report, x: Var, y: Var) {
+        // What the data reaches during a piece costs a pass over the tubes'
+        // nodes and the trace rows; past a bound on that work, pieces
+        // span the whole axis instead.
+        let nodes: usize = report
+            .partitions
+            .iter()
+            .filter_map(|p| p.tree.as_ref())
+            .map(|t| t.nodes.len())
+            .sum();
+        let rows: usize = report.traces.iter().map(|t| t.points.len()).sum();
+        let cost = (nodes + rows).max(1);
+        let mut budget: usize = 200_000_000;
+        let mut names: HashMap<&str, Option<Var>> = HashMap::new();
         for item in &report.requirement.items {
             let RequirementItem::Boxes(pieces) = item else {
                 continue;
             };
             for p in pieces {
-                let bound = |v: Var| {
+                let mut bound = |v: Var| {
                     p.bounds
                         .iter()
-                        .find(|(n, _)| resolve_var(report, n).ok() == Some(v))
+                        .find(|(n, _)| {
+                            *names
+                                .entry(n.as_str())
+                                .or_insert_with(|| resolve_var(report, n).ok())
+                                == Some(v)
+                        })
                         .map(|(_, b)| *b)
                 };
                 // A variable the piece does not bound spans what the data
                 // reaches during the piece (so a time-indexed R draws as a
                 // sequence of rectangles along, say, x), else the whole axis.
-                let side = |v: Var| match v {
+                let mut side = |v: Var| match v {
                     Var::Time => (p.t, false),
                     Var::State { .. } => match bound(v) {
                         Some(b) => (b, true),
-                        None => (
-                            range_during(report, v, p.t)
-                                .unwrap_or([f64::NEG_INFINITY, f64::INFINITY]),
-                            false,
-                        ),
+                        None => {
+                            let reach = if budget >= cost {
+                                budget -= cost;
+                                range_during(report, v, p.t)
+                            } else {
+                                None
+                            };
+                            (reach.unwrap_or([f64::NEG_INFINITY, f64::INFINITY]), false)
+                        }
                     },
                 };
-                let ((bx, hx), (by, hy)) = (side(x), side(y));
+                let (bx, hx) = side(x);
+                let (by, hy) = side(y);
                 if (hx || hy) && bx[0] <= bx[1] && by[0] <= by[1] {
                     self.req_boxes.push(Rect { x: bx, y: by });
                 }

@@ -224,7 +224,12 @@ impl Figure<'_> {
                     .map_err(err)?;
             }
 
-            if let Some(r) = &s.init {
+            // Clipped near the view, so that the dashes stay few.
+            let near = |s: Span| Span {
+                lo: s.lo - s.width(),
+                hi: s.hi + s.width(),
+            };
+            if let Some(r) = s.init.and_then(|r| r.clip(near(xr), near(yr))) {
                 let corners = vec![
                     (r.x[0], r.y[0]),
                     (r.x[1], r.y[0]),

@@ -13,12 +13,16 @@
 //! 5. simulation traces (violating runs in red) and the counterexample.
 //!
 //! Plotting reads nothing but the report, so a `result.json` read back gives
-//! the identical figure.
+//! the identical figure. A result file is untrusted input: [`plot_result`]
+//! (what `versa plot` runs) reads it with [`Report::from_json`], and a
+//! report with values too far apart to draw is an error, not a hang.
 
 mod contract;
 mod data;
 mod draw;
 mod envmap;
+#[cfg(test)]
+mod fuzz;
 mod heatmap;
 mod legend;
 mod shade;
@@ -32,14 +36,14 @@ pub use contract::contract_band_svg;
 pub use envmap::environment_map_svg;
 pub use heatmap::{error_map_svg, MapValue};
 
-use crate::report::Report;
+use crate::report::{Report, ReportError};
 
 /// Why a plot could not be made.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum PlotError {
     /// A plotted variable is not `t` or a state of the report's agents.
-    #[error("unknown variable '{name}'; known variables: {}", known.join(", "))]
+    #[error("unknown variable '{name}'; known variables: {}", clip_list(known))]
     UnknownVariable {
         /// The variable as given.
         name: String,
@@ -47,7 +51,7 @@ pub enum PlotError {
         known: Vec<String>,
     },
     /// A bare state name that several agents have.
-    #[error("ambiguous variable '{name}': write one of {}", candidates.join(", "))]
+    #[error("ambiguous variable '{name}': write one of {}", clip_list(candidates))]
     AmbiguousVariable {
         /// The variable as given.
         name: String,
@@ -64,12 +68,32 @@ pub enum PlotError {
         /// Vertical variable.
         y: String,
     },
+    /// The result file cannot be read (or the report is inconsistent).
+    #[error("{0}")]
+    Input(#[from] ReportError),
+    /// The values of a plotted variable span more than floating point can draw.
+    #[error(
+        "cannot plot {axis}: its values span [{lo:e}, {hi:e}], too wide for the figure's arithmetic"
+    )]
+    Range {
+        /// The variable.
+        axis: String,
+        /// Lowest value in view.
+        lo: f64,
+        /// Highest value in view.
+        hi: f64,
+    },
     /// Drawing failed inside the plotting library.
     #[error("drawing failed: {0}")]
     Draw(String),
     /// Writing the file failed.
     #[error("cannot write the plot: {0}")]
     Io(#[from] std::io::Error),
+}
+
+/// A list of names for a message, cut to about 200 characters.
+fn clip_list(names: &[String]) -> String {
+    data::clip_text(&names.join(", "), 200)
 }
 
 /// What to plot and how large.
@@ -237,10 +261,11 @@ fn axis(report: &Report, name: &str) -> Result<Axis, PlotError> {
             .map(|u| u.trim().to_string())
             .unwrap_or_default(),
     };
+    let shown = data::clip_text(&name, 60);
     let label = if unit.is_empty() {
-        name.clone()
+        shown
     } else {
-        format!("{name} [{unit}]")
+        format!("{shown} [{}]", data::clip_text(&unit, 20))
     };
     Ok(Axis { var, name, label })
 }
@@ -252,6 +277,7 @@ fn axis(report: &Report, name: &str) -> Result<Axis, PlotError> {
 /// `x = "t"`, give a time plot of the first state, or of `report.plot`'s
 /// choice). Use [`default_axes`] for both axes to get the preferred phase plot.
 pub fn render_svg(report: &Report, opts: &PlotOptions) -> Result<String, PlotError> {
+    report.validate()?;
     let (xn, yn) = chosen_axes(report, opts);
     let x = axis(report, &xn)?;
     let y = axis(report, &yn)?;
@@ -284,7 +310,9 @@ pub fn render_svg(report: &Report, opts: &PlotOptions) -> Result<String, PlotErr
     let title = opts.title.clone().unwrap_or_else(|| {
         format!(
             "{}: {} \u{2014} {}",
-            report.scenario.name, report.analysis, report.verdict
+            data::clip_text(&report.scenario.name, 60),
+            data::clip_text(&report.analysis, 20),
+            report.verdict
         )
     });
     let fig = draw::Figure {
@@ -299,9 +327,47 @@ pub fn render_svg(report: &Report, opts: &PlotOptions) -> Result<String, PlotErr
     // The legend entry for shading changes the legend's size: plan with a
     // first guess, then shade the final view.
     let guess = !shade::violation_cells(report, &x, &y, xr, yr, &hulls).is_empty();
+    drawable(&x, xr)?;
+    drawable(&y, yr)?;
     let frame = fig.plan(xr, yr, guess).map_err(PlotError::Draw)?;
+    drawable(&y, frame.yr)?;
     let shading = shade::violation_cells(report, &x, &y, frame.xr, frame.yr, &hulls);
     fig.render(&frame, &shading).map_err(PlotError::Draw)
+}
+
+/// Whether the view `s` of axis `a` can be drawn: finite ends, a finite
+/// positive width, and room for the ticks between its ends.
+fn drawable(a: &Axis, s: span::Span) -> Result<(), PlotError> {
+    let w = s.width();
+    let ok = s.lo.is_finite()
+        && s.hi.is_finite()
+        && w.is_finite()
+        && w > 0.0
+        // A tenth of the width must be representable next to the ends.
+        && w > 1e-12 * s.lo.abs().max(s.hi.abs());
+    if ok {
+        Ok(())
+    } else {
+        Err(PlotError::Range {
+            axis: data::clip_text(&a.name, 60),
+            lo: s.lo,
+            hi: s.hi,
+        })
+    }
+}
+
+/// What `versa plot` does: read a result file's text as untrusted input
+/// ([`Report::from_json`]: errors name the path in the file) and render
+/// `x` against `y` (each defaulting to [`default_axes`]).
+pub fn plot_result(text: &str, x: Option<&str>, y: Option<&str>) -> Result<String, PlotError> {
+    let report = Report::from_json(text)?;
+    let (dx, dy) = default_axes(&report);
+    let opts = PlotOptions {
+        x: x.map_or(dx, str::to_string),
+        y: y.map_or(dy, str::to_string),
+        ..PlotOptions::default()
+    };
+    render_svg(&report, &opts)
 }
 
 /// Render and write to a file.

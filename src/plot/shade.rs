@@ -16,6 +16,8 @@ const NX: usize = 100;
 const NY: usize = 75;
 /// Subdivision of undecided cells, per axis.
 const SUB: usize = 4;
+/// Most work (cells times requirement source characters) spent shading.
+const WORK: usize = 50_000_000;
 
 /// Rectangles (in data coordinates, inside `xr` × `yr`) on which some
 /// `always` item is false or some `unsafe` item true for every value of the
@@ -49,6 +51,13 @@ pub(crate) fn violation_cells(
         Var::State { agent, index } => lay.offset(agent) + index,
     };
     let (sx, sy) = (slot(x.var), slot(y.var));
+    if sx >= lay.len() || sy >= lay.len() {
+        return Vec::new();
+    }
+    // A bound on the work (source characters evaluated, about): past it,
+    // cells are left unshaded, which only ever under-states the violation.
+    let cost: usize = items.iter().map(|(b, _)| b.source().len().max(1)).sum();
+    let mut budget: usize = WORK;
     let mut slots = hulls.to_vec();
     let h = report.scenario.horizon;
     if h.is_finite() && h > 0.0 {
@@ -65,6 +74,10 @@ pub(crate) fn violation_cells(
         [lo, hi]
     };
     let mut verdict = |xc: [f64; 2], yc: [f64; 2]| {
+        if budget < cost {
+            return Truth::Unknown;
+        }
+        budget -= cost;
         slots[sx] = Interval::raw(xc[0], xc[1]);
         slots[sy] = Interval::raw(yc[0], yc[1]);
         let mut t = Truth::False; // "violated" as True / False / Unknown
@@ -153,7 +166,13 @@ pub(crate) fn layout(report: &Report) -> Layout {
 pub(crate) fn slot_hulls(report: &Report) -> Vec<Interval> {
     let lay = layout(report);
     let mut spans = vec![Span::EMPTY; lay.len()];
-    let agent = |id: &str| report.agents.iter().position(|a| a.id == id);
+    let ids: std::collections::HashMap<&str, usize> = report
+        .agents
+        .iter()
+        .enumerate()
+        .map(|(i, a)| (a.id.as_str(), i))
+        .collect();
+    let agent = |id: &str| ids.get(id).copied();
     for n in report
         .partitions
         .iter()

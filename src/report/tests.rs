@@ -109,7 +109,7 @@ fn a_large_tube_is_stored_with_at_most_n_boxes_that_enclose_it() {
     let text = json::to_string(&r).unwrap();
     assert!(text.len() * 100 < full, "{} bytes of {full}", text.len());
     assert_eq!(r.detail, Detail::COMPACT);
-    let back = serde_json::from_str::<Report>(&text).unwrap();
+    let back = Report::from_json(&text).unwrap();
     assert_eq!(json::to_string(&back).unwrap(), text);
 }
 
@@ -132,7 +132,7 @@ fn a_compact_result_round_trips_plots_the_same_and_keeps_the_simulations() {
     let text = json::to_string(&r).unwrap();
     assert!(text.contains("\"merged_from\": 1500"));
     assert!(text.contains("\"detail\": {\n    \"tube_boxes\": 100,"));
-    let back = serde_json::from_str::<Report>(&text).unwrap();
+    let back = Report::from_json(&text).unwrap();
     assert_eq!(json::to_string(&back).unwrap(), text);
     let (x, y) = crate::plot::default_axes(&r);
     for opts in [
@@ -186,7 +186,7 @@ fn old_full_detail_files_are_read() {
     v.as_object_mut().unwrap().remove("detail");
     v["partitions"] = old_partitions;
     let text = serde_json::to_string_pretty(&v).unwrap();
-    let back = serde_json::from_str::<Report>(&text).unwrap();
+    let back = Report::from_json(&text).unwrap();
     assert_eq!(back.detail, Detail::FULL);
     assert_eq!(
         serde_json::to_value(&back.partitions).unwrap(),
@@ -227,10 +227,10 @@ fn diverged_rows_are_dropped_so_the_file_reads_back() {
     r.compact(Detail::FULL);
     assert_eq!(r.traces[0].points.len(), before - 1);
     assert_eq!(r.traces[0].modes.len(), before - 1);
-    assert!(serde_json::from_str::<Report>(&json::to_string(&r).unwrap()).is_ok());
+    assert!(Report::from_json(&json::to_string(&r).unwrap()).is_ok());
     // Old files with null in a trace read the null as NaN.
     let mut v = serde_json::to_value(&r).unwrap();
     v["traces"][0]["points"][0][1] = serde_json::Value::Null;
-    let back = serde_json::from_str::<Report>(&v.to_string()).unwrap();
+    let back = Report::from_json(&v.to_string()).unwrap();
     assert!(back.traces[0].points[0][1].is_nan());
 }

@@ -1,0 +1,282 @@
+//! Reading a result file as untrusted input: parse errors name the path in
+//! the file (`partitions[0].tree.nodes[3].agents[0].boxes[7].lo: expected
+//! 2 values, got 1`), and what the JSON schema cannot say (a box or trace
+//! row of the wrong length for its agent, an unknown agent) is checked after.
+
+use std::collections::{HashMap, HashSet};
+
+use super::Report;
+use crate::hybrid::{Run, Trace};
+
+/// Most characters of the input a message repeats.
+const ECHO: usize = 200;
+
+/// Most pieces a box requirement, vertices a pipe and obstacles a pipe may have in a result file.
+const MAX_REQUIREMENT_PARTS: usize = 10_000;
+
+/// Why a result file cannot be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReportError {
+    /// The file is not JSON of the result schema.
+    #[error("{}{message} (line {line}, column {column})", at(path))]
+    Parse {
+        /// Where in the file (`.` for the top level).
+        path: String,
+        /// What is wrong.
+        message: String,
+        /// Line of the error.
+        line: usize,
+        /// Column of the error.
+        column: usize,
+    },
+    /// The file parses but is inconsistent.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// Where in the file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// `path: `, or nothing for the top level.
+fn at(path: &str) -> String {
+    if path == "." {
+        String::new()
+    } else {
+        format!("{path}: ")
+    }
+}
+
+/// `s` cut to [`ECHO`] characters (with an ellipsis when cut).
+pub(crate) fn truncate(s: &str) -> String {
+    match s.char_indices().nth(ECHO) {
+        Some((i, _)) => format!("{}…", &s[..i]),
+        None => s.to_string(),
+    }
+}
+
+fn invalid(path: String, message: impl Into<String>) -> ReportError {
+    ReportError::Invalid {
+        path: truncate(&path),
+        message: truncate(&message.into()),
+    }
+}
+
+impl Report {
+    /// Read a result file's text: parse (errors name their path in the
+    /// file) and [`validate`](Report::validate).
+    pub fn from_json(text: &str) -> Result<Report, ReportError> {
+        let mut de = serde_json::Deserializer::from_str(text);
+        let report: Report = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            // serde_json appends " at line L column C"; it is kept apart.
+            let msg = inner.to_string();
+            let msg = msg
+                .rsplit_once(" at line ")
+                .map_or(msg.as_str(), |(m, _)| m)
+                .to_string();
+            ReportError::Parse {
+                path: truncate(&path),
+                message: truncate(&msg),
+                line: inner.line(),
+                column: inner.column(),
+            }
+        })?;
+        de.end().map_err(|e| ReportError::Parse {
+            path: ".".into(),
+            message: "trailing characters after the result".into(),
+            line: e.line(),
+            column: e.column(),
+        })?;
+        report.validate()?;
+        Ok(report)
+    }
+
+    /// Check what the schema cannot: agent ids are distinct; every tube,
+    /// trace and initial box belongs to an agent of `agents` and has one
+    /// value per state of it (trace rows: `t` and the states), with one
+    /// mode per trace row; tree links point at nodes of the tree; box
+    /// requirements and pipes have at most 10 000 parts.
+    pub fn validate(&self) -> Result<(), ReportError> {
+        let mut seen = HashSet::new();
+        for (i, a) in self.agents.iter().enumerate() {
+            if !seen.insert(a.id.as_str()) {
+                return Err(invalid(
+                    format!("agents[{i}].id"),
+                    format!("the agent id '{}' appears twice", a.id),
+                ));
+            }
+        }
+        let by_id: HashMap<&str, usize> = self
+            .agents
+            .iter()
+            .map(|a| (a.id.as_str(), a.state_names.len()))
+            .collect();
+        let states = |id: &str| by_id.get(id).copied();
+        let known = |path: String, id: &str| {
+            states(id).ok_or_else(|| {
+                invalid(
+                    path,
+                    format!(
+                        "unknown agent '{id}' (the agents are {})",
+                        self.agents
+                            .iter()
+                            .map(|a| a.id.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })
+        };
+        for (k, item) in self.requirement.items.iter().enumerate() {
+            use crate::reach::RequirementItem as R;
+            let parts = match item {
+                R::Boxes(b) => vec![("boxes", b.len())],
+                R::Pipe(p) => vec![
+                    ("pipe.path", p.path.len()),
+                    ("pipe.obstacles", p.obstacles.len()),
+                ],
+                R::Always(_) | R::Unsafe(_) => vec![],
+            };
+            for (what, n) in parts {
+                if n > MAX_REQUIREMENT_PARTS {
+                    return Err(invalid(
+                        format!("requirement[{k}].{what}"),
+                        format!("{n} parts, more than the {MAX_REQUIREMENT_PARTS} a result file may hold"),
+                    ));
+                }
+            }
+        }
+        for (p, part) in self.partitions.iter().enumerate() {
+            let pp = format!("partitions[{p}]");
+            if part.init.len() > self.agents.len() {
+                return Err(invalid(
+                    format!("{pp}.init"),
+                    format!("{} boxes for {} agents", part.init.len(), self.agents.len()),
+                ));
+            }
+            for (a, b) in part.init.iter().enumerate() {
+                let n = self.agents[a].state_names.len();
+                if b.dim() != n {
+                    return Err(invalid(
+                        format!("{pp}.init[{a}]"),
+                        format!(
+                            "expected {n} dimensions (the states of {}), got {}",
+                            self.agents[a].id,
+                            b.dim()
+                        ),
+                    ));
+                }
+            }
+            let Some(tree) = &part.tree else { continue };
+            let nodes = tree.nodes.len();
+            for (i, node) in tree.nodes.iter().enumerate() {
+                let np = format!("{pp}.tree.nodes[{i}]");
+                let links = node.parent.iter().map(|&p| ("parent", p));
+                let links = links.chain(node.children.iter().map(|&c| ("children", c)));
+                for (what, j) in links {
+                    if j >= nodes {
+                        return Err(invalid(
+                            format!("{np}.{what}"),
+                            format!("node {j} does not exist (the tree has {nodes})"),
+                        ));
+                    }
+                }
+                for (j, na) in node.agents.iter().enumerate() {
+                    let ap = format!("{np}.agents[{j}]");
+                    let n = known(format!("{ap}.agent"), &na.agent)?;
+                    if na.init.dim() != n {
+                        return Err(invalid(
+                            format!("{ap}.init"),
+                            format!(
+                                "expected {n} dimensions (the states of {}), got {}",
+                                na.agent,
+                                na.init.dim()
+                            ),
+                        ));
+                    }
+                    if !na.boxes.is_empty() && na.boxes.dim() != n {
+                        return Err(invalid(
+                            format!("{ap}.boxes[0].lo"),
+                            format!(
+                                "expected {n} values (the states of {}), got {}",
+                                na.agent,
+                                na.boxes.dim()
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+        for (i, tr) in self.traces.iter().enumerate() {
+            check_rows(
+                &format!("traces[{i}]"),
+                &tr.agent,
+                &tr.points,
+                &tr.modes,
+                &known,
+            )?;
+        }
+        if let Some(c) = &self.counterexample {
+            check_run("counterexample.run", &c.run, &known)?;
+        }
+        if let Some(f) = &self.falsify {
+            check_run("falsify.best_run", &f.best_run, &known)?;
+            if let Some(c) = &f.counterexample {
+                check_run("falsify.counterexample.run", &c.run, &known)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+type Known<'a> = dyn Fn(String, &str) -> Result<usize, ReportError> + 'a;
+
+fn check_run(path: &str, run: &Run, known: &Known) -> Result<(), ReportError> {
+    for (
+        i,
+        Trace {
+            agent,
+            points,
+            modes,
+        },
+    ) in run.traces.iter().enumerate()
+    {
+        check_rows(&format!("{path}.traces[{i}]"), agent, points, modes, known)?;
+    }
+    Ok(())
+}
+
+fn check_rows(
+    path: &str,
+    agent: &str,
+    points: &[Vec<f64>],
+    modes: &[String],
+    known: &Known,
+) -> Result<(), ReportError> {
+    let n = known(format!("{path}.agent"), agent)?;
+    if let Some((k, row)) = points.iter().enumerate().find(|(_, r)| r.len() != n + 1) {
+        return Err(invalid(
+            format!("{path}.points[{k}]"),
+            format!(
+                "expected {} values (t and the {n} states of {agent}), got {}",
+                n + 1,
+                row.len()
+            ),
+        ));
+    }
+    if modes.len() != points.len() {
+        return Err(invalid(
+            format!("{path}.modes"),
+            format!(
+                "expected {} modes (one per point), got {}",
+                points.len(),
+                modes.len()
+            ),
+        ));
+    }
+    Ok(())
+}
