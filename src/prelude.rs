@@ -47,6 +47,6 @@ pub use crate::reach::{
     Bloat, DryvrOptions, Guarantee, Integrator, ReachError, Requirement, RequirementItem, TimedBox,
     Tube, TubeBox,
 };
-pub use crate::report::Report;
+pub use crate::report::{Detail, Report};
 pub use crate::scenario::{Loaded, Params, Registry};
 pub use crate::sensors::{Ideal, NoisyBox, Sensor, SensorError, SensorRun};

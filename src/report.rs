@@ -419,10 +419,9 @@ impl Report {
     /// (a diverged run's last row) are dropped in any case: JSON cannot
     /// hold them. [`Detail::FULL`] keeps everything else.
     pub fn compact(&mut self, detail: Detail) {
-        let dt = self.scenario.dt;
         if let Some(max) = detail.tube_boxes {
             for p in &mut self.partitions {
-                p.merge_tubes(max, dt);
+                p.merge_tubes(max);
             }
         }
         for t in &mut self.traces {

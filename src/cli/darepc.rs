@@ -60,7 +60,7 @@ struct StoredResult<'a> {
 }
 
 impl<'a> StoredResult<'a> {
-    fn new(res: &'a DarepcResult, detail: Detail, dt: f64) -> StoredResult<'a> {
+    fn new(res: &'a DarepcResult, detail: Detail) -> StoredResult<'a> {
         // Destructured in full: a new field of `DarepcResult` must be placed here.
         let DarepcResult {
             verdict,
@@ -81,7 +81,7 @@ impl<'a> StoredResult<'a> {
             contract,
             training,
             validation,
-            partitions: PartitionRecord::stored(partitions, detail.tube_boxes, dt),
+            partitions: PartitionRecord::stored(partitions, detail.tube_boxes),
             counterexample,
             steps,
             stats,
@@ -397,7 +397,7 @@ fn write(
     let file = DarepcFile {
         scenario: scenario.display().to_string(),
         scenario_hash: hash.to_string(),
-        result: StoredResult::new(res, detail, loaded.scenario.dt),
+        result: StoredResult::new(res, detail),
         validation: validation.map(|v| stored_validation(v, detail)),
         timing,
         detail,

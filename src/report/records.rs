@@ -194,18 +194,14 @@ impl PartitionRecord {
     }
 
     /// Every partition of `partitions` with each tube merged to at most
-    /// `max_boxes` boxes (`None`: every box), for a grid step `dt`.
-    pub fn stored(
-        partitions: &[Partition],
-        max_boxes: Option<usize>,
-        dt: f64,
-    ) -> Vec<PartitionRecord> {
+    /// `max_boxes` boxes (`None`: every box).
+    pub fn stored(partitions: &[Partition], max_boxes: Option<usize>) -> Vec<PartitionRecord> {
         partitions
             .iter()
             .map(|p| {
                 let mut r = PartitionRecord::from(p);
                 if let Some(max) = max_boxes {
-                    r.merge_tubes(max, dt);
+                    r.merge_tubes(max);
                 }
                 r
             })
@@ -213,19 +209,20 @@ impl PartitionRecord {
     }
 
     /// Merge every tube of the partition's tree to at most `max` boxes.
-    pub fn merge_tubes(&mut self, max: usize, dt: f64) {
+    pub fn merge_tubes(&mut self, max: usize) {
         for n in self.tree.iter_mut().flat_map(|t| &mut t.nodes) {
-            n.merge_tubes(max, dt);
+            n.merge_tubes(max);
         }
     }
 }
 
 impl NodeRecord {
     /// Merge the node's tubes to at most `max` boxes each. When one tube
-    /// has more, all of the node's tubes are merged over the same time bins
-    /// (a whole number of grid steps `dt`, when `dt > 0`), so that the
-    /// agents' boxes keep sharing their spans.
-    pub fn merge_tubes(&mut self, max: usize, dt: f64) {
+    /// has more, all of the node's tubes are merged over the same time
+    /// bins (of width `(t1 - t0) / (max - 2)` over the node's span
+    /// `[t0, t1]`, aligned at its multiples), so that the agents' boxes
+    /// keep sharing their spans.
+    pub fn merge_tubes(&mut self, max: usize) {
         let max = max.max(1);
         if self.agents.iter().all(|a| a.boxes.len() <= max) {
             return;
@@ -240,12 +237,7 @@ impl NodeRecord {
         });
         // Bins aligned at multiples of `bin` meet at most (t1 - t0) / bin + 2 of them.
         let bin = if max > 2 {
-            let raw = (t1 - t0) / (max - 2) as f64;
-            if dt > 0.0 && (raw / dt).is_finite() {
-                dt * (raw / dt * (1.0 - 1e-12)).ceil().max(1.0)
-            } else {
-                raw
-            }
+            (t1 - t0) / (max - 2) as f64
         } else {
             0.0
         };

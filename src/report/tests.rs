@@ -84,12 +84,8 @@ fn a_large_tube_is_stored_with_at_most_n_boxes_that_enclose_it() {
     r.compact(Detail::COMPACT);
     let stored = &r.partitions[0].tree.as_ref().unwrap().nodes[0].agents[0];
     assert!(stored.boxes.len() <= 300, "{}", stored.boxes.len());
-    assert!(stored.boxes.len() >= 250, "{}", stored.boxes.len());
+    assert!(stored.boxes.len() >= 295, "{}", stored.boxes.len());
     assert_eq!(stored.merged_from, Some(100_000));
-    // Whole grid steps per merged box.
-    let (t0, t1) = stored.boxes.time(0);
-    let steps = (t1 - t0) / 1e-4;
-    assert!((steps - steps.round()).abs() < 1e-6, "{steps}");
     for i in 0..big.len() {
         let (a, b) = big.time(i);
         let m = stored.boxes.during(a, b);
@@ -210,7 +206,7 @@ fn nodes_merge_their_agents_over_the_same_spans() {
     }
     other.boxes = late;
     node.agents.push(other);
-    node.merge_tubes(30, 0.01);
+    node.merge_tubes(30);
     let (a, b) = (&node.agents[0].boxes, &node.agents[1].boxes);
     assert!(a.len() <= 30 && b.len() <= 30);
     // Every span of the shorter tube but its first is a span of the longer.
