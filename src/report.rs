@@ -48,10 +48,10 @@ impl Detail {
         trace_points: None,
     };
 
-    /// What `versa` writes unless told `--full-detail`: 300 boxes per tube, 2000 rows per trace.
+    /// What `versa` writes unless told `--full-detail`: 300 boxes per tube, 500 rows per trace.
     pub const COMPACT: Detail = Detail {
         tube_boxes: Some(300),
-        trace_points: Some(2000),
+        trace_points: Some(500),
     };
 
     /// The detail left after compacting `self` to `other`: the smaller bounds.
@@ -412,8 +412,8 @@ impl Report {
     /// their time spans (all tubes of a node over the same time bins), so a
     /// stored box encloses everything the boxes it replaces did. Each trace
     /// (display runs, the counterexample, falsify's runs) with more than
-    /// `detail.trace_points` rows keeps at most about that many (at least 8
-    /// per value of a row): per bucket of consecutive rows the first, the
+    /// `detail.trace_points` rows keeps at most that many (at least 8 per
+    /// value of a row): per bucket of consecutive rows the first, the
     /// last and the rows where each state is smallest and largest, and the
     /// rows on both sides of every mode switch. Rows with a non-finite value
     /// (a diverged run's last row) are dropped in any case: JSON cannot

@@ -403,6 +403,8 @@ fn result_files_merge_tubes_unless_told_to_keep_every_box() {
         few.to_str().unwrap(),
         "--tube-boxes",
         "50",
+        "--trace-points",
+        "100",
     ]);
     assert!(o.status.success());
     let c = read_report(&few);
@@ -412,6 +414,19 @@ fn result_files_merge_tubes_unless_told_to_keep_every_box() {
         tube_lengths(&c)
     );
     assert_eq!(c.detail.tube_boxes, Some(50));
+    assert_eq!(c.detail.trace_points, Some(100));
+    for t in &c.traces {
+        assert!(
+            t.points.len() <= 100 && t.points.len() > 50,
+            "{}",
+            t.points.len()
+        );
+        assert_eq!(t.thinned_from, Some(701));
+    }
+    assert!(r
+        .traces
+        .iter()
+        .all(|t| t.points.len() == 701 && t.thinned_from.is_none()));
     assert!(
         size(&few) * 5 < size(&full),
         "{} vs {}",

@@ -189,12 +189,15 @@ struct Common {
     /// Output directory (default: `out/<scenario name>`).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Keep every tube box and trace row in result.json (default: each tube merged to `--tube-boxes` boxes that enclose the originals, each trace thinned to about 2000 rows).
+    /// Keep every tube box and trace row in result.json (default: each tube merged to `--tube-boxes` boxes that enclose the originals, each trace thinned to `--trace-points` rows).
     #[arg(long)]
     full_detail: bool,
     /// Most boxes per tube in result.json.
     #[arg(long, default_value_t = 300, conflicts_with = "full_detail", value_parser = clap::value_parser!(u64).range(1..))]
     tube_boxes: u64,
+    /// Most rows per trace in result.json (min/max decimation; at least 8 per value of a row are kept).
+    #[arg(long, default_value_t = 500, conflicts_with = "full_detail", value_parser = clap::value_parser!(u64).range(1..))]
+    trace_points: u64,
 }
 
 impl Common {
@@ -203,9 +206,10 @@ impl Common {
         if self.full_detail {
             Detail::FULL
         } else {
+            let n = |v: u64| Some(usize::try_from(v).unwrap_or(usize::MAX));
             Detail {
-                tube_boxes: Some(usize::try_from(self.tube_boxes).unwrap_or(usize::MAX)),
-                ..Detail::COMPACT
+                tube_boxes: n(self.tube_boxes),
+                trace_points: n(self.trace_points),
             }
         }
     }

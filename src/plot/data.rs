@@ -86,6 +86,7 @@ fn pair_rows(x: Var, y: Var, xs: &[Vec<f64>], ys: &[Vec<f64>]) -> Segments {
         },
         |i| finite(i) != finite(i - 1),
         MAX_TRACE_POINTS,
+        1,
     );
     let mut out: Segments = Vec::new();
     let mut cur = Vec::new();

@@ -14,6 +14,7 @@ pub(crate) fn keep_rows(points: &[Vec<f64>], modes: &[String], cap: usize) -> Ve
         |i, j| points[i].get(j).copied(),
         |i| modes.get(i) != modes.get(i - 1),
         cap,
+        8,
     )
 }
 
@@ -23,13 +24,17 @@ pub(crate) fn keep_rows(points: &[Vec<f64>], modes: &[String], cap: usize) -> Ve
 /// last and, for each value `j >= 1`, a row where it is smallest and one
 /// where it is largest; and the rows on both sides of each `switch(i)`
 /// (row `i` differs in kind from row `i - 1`) when there are at most a
-/// quarter of the cap of them.
+/// quarter of the cap of them. The buckets are as many as fit: starting
+/// from the count that fits in the worst case (every kept row distinct),
+/// up to `passes - 1` more passes try more buckets (rows shared by several
+/// extremes leave room).
 pub(crate) fn keep_indices(
     n: usize,
     width: usize,
     value: impl Fn(usize, usize) -> Option<f64>,
     switch: impl Fn(usize) -> bool,
     cap: usize,
+    passes: usize,
 ) -> Vec<usize> {
     if n <= cap {
         return (0..n).collect();
@@ -38,43 +43,64 @@ pub(crate) fn keep_indices(
     // Per bucket: first, last, and the extremes of each value but the first.
     let per_bucket = 2 * width;
     let cap = cap.max(4 * per_bucket);
-    let mut keep: Vec<usize> = Vec::new();
-    let switches: Vec<usize> = (1..n)
+    let mut switches: Vec<usize> = (1..n)
         .filter(|&i| switch(i))
         .flat_map(|i| [i - 1, i])
         .take(cap / 4 + 1)
         .collect();
-    if switches.len() <= cap / 4 {
-        keep.extend(&switches);
+    if switches.len() > cap / 4 {
+        switches.clear();
     }
-    let buckets = ((cap - keep.len()) / per_bucket).max(1);
-    let size = n.div_ceil(buckets);
-    let mut start = 0;
-    while start < n {
-        let end = (start + size).min(n);
-        keep.push(start);
-        keep.push(end - 1);
-        for j in 1..width {
-            let mut lo: Option<(f64, usize)> = None;
-            let mut hi: Option<(f64, usize)> = None;
-            for i in start..end {
-                if let Some(v) = value(i, j).filter(|v| !v.is_nan()) {
-                    if lo.is_none_or(|(m, _)| v < m) {
-                        lo = Some((v, i));
-                    }
-                    if hi.is_none_or(|(m, _)| v > m) {
-                        hi = Some((v, i));
+    let pass = |buckets: usize| {
+        let mut keep = switches.clone();
+        let size = n.div_ceil(buckets);
+        let mut start = 0;
+        while start < n {
+            let end = (start + size).min(n);
+            keep.push(start);
+            keep.push(end - 1);
+            for j in 1..width {
+                let mut lo: Option<(f64, usize)> = None;
+                let mut hi: Option<(f64, usize)> = None;
+                for i in start..end {
+                    if let Some(v) = value(i, j).filter(|v| !v.is_nan()) {
+                        if lo.is_none_or(|(m, _)| v < m) {
+                            lo = Some((v, i));
+                        }
+                        if hi.is_none_or(|(m, _)| v > m) {
+                            hi = Some((v, i));
+                        }
                     }
                 }
+                keep.extend(lo.map(|(_, i)| i));
+                keep.extend(hi.map(|(_, i)| i));
             }
-            keep.extend(lo.map(|(_, i)| i));
-            keep.extend(hi.map(|(_, i)| i));
+            start = end;
         }
-        start = end;
+        keep.sort_unstable();
+        keep.dedup();
+        keep
+    };
+    // Fits: at most per_bucket rows per bucket besides the switches.
+    let mut fits = ((cap - switches.len()) / per_bucket).max(1);
+    let mut best = pass(fits);
+    let mut too_many: Option<usize> = None;
+    for _ in 1..passes {
+        let next = match too_many {
+            None if fits * 2 <= n => fits * 2,
+            None => break,
+            Some(t) if t - fits > 1 => (fits + t) / 2,
+            Some(_) => break,
+        };
+        let keep = pass(next);
+        if keep.len() <= cap {
+            fits = next;
+            best = keep;
+        } else {
+            too_many = Some(next);
+        }
     }
-    keep.sort_unstable();
-    keep.dedup();
-    keep
+    best
 }
 
 /// Drop the rows with a non-finite value (JSON has no NaN or infinity: a
@@ -147,7 +173,7 @@ mod tests {
         let (orig, orig_modes) = trace(1_000_000);
         let (mut p, mut m) = (orig.clone(), orig_modes.clone());
         assert_eq!(thin(&mut p, &mut m, Some(2000)), Some(1_000_000));
-        assert!(p.len() <= 2000 && p.len() > 1000, "{}", p.len());
+        assert!(p.len() <= 2000 && p.len() > 1500, "{}", p.len());
         assert_eq!(p.len(), m.len());
         assert_eq!(p[0], orig[0]);
         assert_eq!(p.last(), orig.last());
@@ -165,6 +191,19 @@ mod tests {
             assert!(p.iter().any(|r| r[j] == max) && p.iter().any(|r| r[j] == min));
         }
         assert!(p.iter().any(|r| r == &orig[499_999]) && p.iter().any(|r| r == &orig[500_000]));
+    }
+
+    #[test]
+    fn smooth_wide_traces_use_the_bound() {
+        // Twelve monotone states: a bucket's extremes are its ends, so many
+        // more buckets fit than the worst case (26 rows each) allows.
+        let points: Vec<Vec<f64>> = (0..1201)
+            .map(|i| (0..13).map(|j| (i * (j + 1)) as f64).collect())
+            .collect();
+        let modes = vec!["m".to_string(); 1201];
+        let keep = keep_rows(&points, &modes, 500);
+        assert!(keep.len() <= 500 && keep.len() >= 400, "{}", keep.len());
+        assert_eq!((keep[0], *keep.last().unwrap()), (0, 1200));
     }
 
     #[test]
