@@ -321,6 +321,128 @@ fn plot_rejects_unknown_variables_and_bad_files() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a Versa result file"));
+    // Broken result files: an error naming the path in the file, or a plot; never a panic or a hang.
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
+    let plot = |v: &serde_json::Value| {
+        let f = dir.join("broken.json");
+        std::fs::write(&f, v.to_string()).unwrap();
+        let start = std::time::Instant::now();
+        let o = versa(&[
+            "plot",
+            f.to_str().unwrap(),
+            "--out",
+            dir.join("z.svg").to_str().unwrap(),
+        ]);
+        assert!(start.elapsed().as_secs() < 20);
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let mut v = good.clone();
+    v["partitions"][0]["tree"]["nodes"][0]["agents"][0]["boxes"][7]["lo"] =
+        serde_json::json!([1.0]);
+    let (code, err) = plot(&v);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("partitions[0].tree.nodes[0].agents[0].boxes[7].lo: expected 2 values, got 1"),
+        "{err}"
+    );
+    let mut v = good.clone();
+    v["traces"][0]["points"][3] = serde_json::json!([0.03]);
+    let (code, err) = plot(&v);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("traces[0].points[3]: expected 3 values"),
+        "{err}"
+    );
+    let mut v = good.clone();
+    let boxes = &mut v["partitions"][0]["tree"]["nodes"][0]["agents"][0]["boxes"];
+    boxes[0]["hi"] = serde_json::json!([1e308, 1e308]);
+    boxes[1]["lo"] = serde_json::json!([-1e308, -1e308]);
+    let (code, err) = plot(&v);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("cannot plot osc.x"), "{err}");
+}
+
+#[test]
+fn result_files_merge_tubes_unless_told_to_keep_every_box() {
+    let tube_lengths = |r: &Report| -> Vec<usize> {
+        r.partitions
+            .iter()
+            .filter_map(|p| p.tree.as_ref())
+            .flat_map(|t| &t.nodes)
+            .flat_map(|n| &n.agents)
+            .map(|a| a.boxes.len())
+            .collect()
+    };
+    let size = |d: &Path| std::fs::metadata(d.join("result.json")).unwrap().len();
+    // Van der Pol over 7 s at dt = 0.01: 700 boxes per tube.
+    let full = out_dir("full-detail");
+    let o = versa(&[
+        "verify",
+        "scenarios/vanderpol.json",
+        "--out",
+        full.to_str().unwrap(),
+        "--full-detail",
+    ]);
+    assert!(o.status.success());
+    let r = read_report(&full);
+    assert!(
+        tube_lengths(&r).iter().all(|&n| n == 700),
+        "{:?}",
+        tube_lengths(&r)
+    );
+    assert_eq!(r.detail, versa::report::Detail::FULL);
+    let few = out_dir("tube-boxes");
+    let o = versa(&[
+        "verify",
+        "scenarios/vanderpol.json",
+        "--out",
+        few.to_str().unwrap(),
+        "--tube-boxes",
+        "50",
+        "--trace-points",
+        "100",
+    ]);
+    assert!(o.status.success());
+    let c = read_report(&few);
+    assert!(
+        tube_lengths(&c).iter().all(|&n| n <= 50 && n > 25),
+        "{:?}",
+        tube_lengths(&c)
+    );
+    assert_eq!(c.detail.tube_boxes, Some(50));
+    assert_eq!(c.detail.trace_points, Some(100));
+    for t in &c.traces {
+        assert!(
+            t.points.len() <= 100 && t.points.len() > 50,
+            "{}",
+            t.points.len()
+        );
+        assert_eq!(t.thinned_from, Some(701));
+    }
+    assert!(r
+        .traces
+        .iter()
+        .all(|t| t.points.len() == 701 && t.thinned_from.is_none()));
+    assert!(
+        size(&few) * 5 < size(&full),
+        "{} vs {}",
+        size(&few),
+        size(&full)
+    );
+    let node = &c.partitions[0].tree.as_ref().unwrap().nodes[0].agents[0];
+    assert_eq!(node.merged_from, Some(700));
+    let o = versa(&[
+        "verify",
+        "scenarios/vanderpol.json",
+        "--full-detail",
+        "--tube-boxes",
+        "5",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
 }
 
 #[test]
@@ -600,6 +722,25 @@ fn darepc_writes_its_result_caches_its_data_and_refuses_a_scenario_without_obser
     assert_eq!(r["timing"]["data"], "sampled");
     let kept = r["result"]["environment"]["kept"].as_u64().unwrap();
     assert!(kept > 0 && kept < 70, "{kept} cells kept");
+    // Its tubes are stored as verify's are: 1200 grid boxes merged to at most 300.
+    assert_eq!(r["detail"]["tube_boxes"], 300);
+    let parts: Vec<versa::report::PartitionRecord> =
+        serde_json::from_value(r["result"]["partitions"].clone()).unwrap();
+    let tubes: Vec<&versa::report::TubeRecord> = parts
+        .iter()
+        .filter_map(|p| p.tree.as_ref())
+        .flat_map(|t| &t.nodes)
+        .flat_map(|n| &n.agents)
+        .collect();
+    assert!(!tubes.is_empty());
+    for t in tubes {
+        assert!(
+            t.boxes.len() <= 300 && t.boxes.len() > 200,
+            "{}",
+            t.boxes.len()
+        );
+        assert_eq!(t.merged_from, Some(1200));
+    }
     assert!(versa::contracts::Contract::load(&d.join("contract.json")).is_ok());
     // A second run reuses the samples and gives the same contract.
     let o = versa(&args);

@@ -35,7 +35,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use crate::analysis::{falsify, simulate, verify, SimulateOptions, Verdict};
 use crate::plot::{self, PlotOptions};
-use crate::report::{fnv1a_hex, Report};
+use crate::report::{fnv1a_hex, Detail, Report};
 use crate::scenario::{self, Loaded, Registry};
 
 /// Simulation-based reachability for hybrid, vision-in-the-loop control systems.
@@ -189,6 +189,30 @@ struct Common {
     /// Output directory (default: `out/<scenario name>`).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Keep every tube box and trace row in result.json (default: each tube merged to `--tube-boxes` boxes that enclose the originals, each trace thinned to `--trace-points` rows).
+    #[arg(long)]
+    full_detail: bool,
+    /// Most boxes per tube in result.json.
+    #[arg(long, default_value_t = 300, conflicts_with = "full_detail", value_parser = clap::value_parser!(u64).range(1..))]
+    tube_boxes: u64,
+    /// Most rows per trace in result.json (min/max decimation; at least 8 per value of a row are kept).
+    #[arg(long, default_value_t = 500, conflicts_with = "full_detail", value_parser = clap::value_parser!(u64).range(1..))]
+    trace_points: u64,
+}
+
+impl Common {
+    /// What result.json keeps.
+    fn detail(&self) -> Detail {
+        if self.full_detail {
+            Detail::FULL
+        } else {
+            let n = |v: u64| Some(usize::try_from(v).unwrap_or(usize::MAX));
+            Detail {
+                tube_boxes: n(self.tube_boxes),
+                trace_points: n(self.trace_points),
+            }
+        }
+    }
 }
 
 /// `versa`'s `main` with the agent and observer kinds of `registry`: parse
@@ -248,6 +272,7 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
             pr,
         } => match darepc::run(
             darepc::Flags {
+                detail: common.detail(),
                 convergence,
                 pr,
                 scenario: common.scenario,
@@ -293,15 +318,20 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
         Command::Plot { result, x, y, out } => {
             let text = std::fs::read_to_string(&result)
                 .with_context(|| format!("cannot read {}", result.display()))?;
-            let report: Report = serde_json::from_str(&text)
-                .with_context(|| format!("{} is not a Versa result file", result.display()))?;
-            let (dx, dy) = plot::default_axes(&report);
-            let opts = PlotOptions {
-                x: x.unwrap_or(dx),
-                y: y.unwrap_or(dy),
-                ..PlotOptions::default()
-            };
-            plot::write_svg(&report, &opts, &out)?;
+            let svg = plot::plot_result(&text, x.as_deref(), y.as_deref()).map_err(|e| {
+                let hint = if matches!(e, plot::PlotError::Input(_)) && is_darepc_result(&text) {
+                    " (this is a `versa darepc` result: its tube plots are the tubes-*.svg beside it)"
+                } else {
+                    ""
+                };
+                match e {
+                    plot::PlotError::Input(_) => {
+                        anyhow::anyhow!("{} is not a Versa result file: {e}{hint}", result.display())
+                    }
+                    _ => anyhow::anyhow!("{}: {e}", result.display()),
+                }
+            })?;
+            std::fs::write(&out, svg).with_context(|| format!("cannot write {}", out.display()))?;
             println!("wrote {}", out.display());
             return Ok(ExitCode::SUCCESS);
         }
@@ -414,6 +444,12 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
     })
 }
 
+/// Whether `text` looks like the result file of `versa darepc`.
+fn is_darepc_result(text: &str) -> bool {
+    serde_json::from_str::<serde_json::Value>(text)
+        .is_ok_and(|v| v.get("result").is_some() && v.get("timing").is_some())
+}
+
 fn load(path: &Path, registry: &Registry) -> Result<Loaded> {
     scenario::load(path, registry).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
@@ -429,13 +465,14 @@ fn finish(common: &Common, loaded: &Loaded, mut report: Report) -> Result<Verdic
     report.scenario.file = Some(common.scenario.display().to_string());
     report.scenario.file_hash = Some(fnv1a_hex(&text));
     report.plot = loaded.plot.clone();
+    report.compact(common.detail());
     let dir = common
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(sanitize(&loaded.scenario.name)));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let result = dir.join("result.json");
-    std::fs::write(&result, serde_json::to_string_pretty(&report)?)
+    crate::report::json::write_file(&result, &report)
         .with_context(|| format!("cannot write {}", result.display()))?;
     let mut written = vec![result];
     let (x, y) = plot::default_axes(&report);
