@@ -335,3 +335,30 @@ fn a_safe_verdict_states_its_fresh_runs() {
         g => panic!("{g:?}"),
     }
 }
+
+#[test]
+fn the_scenario_file_sets_the_fresh_runs_and_the_attack() {
+    let l = versa::scenario::from_str(
+        r#"{ "name": "decay", "horizon": 1.0, "dt": 0.01,
+             "agents": [{ "id": "a", "kind": "expr", "states": ["x"], "mode": "m",
+               "modes": { "m": { "flow": { "x": "-x" } } },
+               "init": { "x": [1.0, 1.1] } }],
+             "requirement": { "always": "a.x < 1.2" },
+             "verify": { "fresh": { "epsilon": 0.1, "delta": 0.1 }, "attack_budget": 7,
+                         "designed_errors": false, "error_blocks": 3, "random_corners": 2 } }"#,
+        &Registry::with_builtins(),
+    )
+    .unwrap();
+    let v = &l.verify;
+    assert_eq!((v.attack_budget, v.dryvr.error_blocks), (7, 3));
+    assert!(!v.dryvr.designed_errors);
+    assert_eq!(v.dryvr.random_corners, 2);
+    assert_eq!((l.darepc.attack_budget, &l.darepc.fresh), (7, &v.fresh));
+    let res = verify(&l.scenario, v).unwrap();
+    assert_eq!(res.verdict, Verdict::Safe);
+    match res.guarantee {
+        // ⌈ln(1/0.1) / 0.1⌉ = 24.
+        Guarantee::Probabilistic { fresh_runs, .. } => assert_eq!(fresh_runs, 24),
+        g => panic!("{g:?}"),
+    }
+}

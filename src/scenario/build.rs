@@ -112,6 +112,7 @@ pub fn build(
         budget::simulate(&grid, file.simulate.runs, "simulate.runs")?;
         budget::verify(&grid, &verify, display_runs, "verify.samples")?;
         budget::falsify(&grid, file.falsify.budget, "falsify.budget")?;
+        budget::falsify(&grid, verify.attack_budget, "verify.attack_budget")?;
         if let Some(p) = &perception {
             budget::perception(&grid, p, file.darepc.as_ref())?;
         }
@@ -161,6 +162,8 @@ fn darepc_options(
     let given = section.is_some();
     let mut d = section.unwrap_or_default();
     d.dryvr = verify.dryvr.clone();
+    d.attack_budget = verify.attack_budget;
+    d.fresh = verify.fresh.clone();
     if !given {
         return Ok(d);
     }
@@ -618,6 +621,18 @@ fn verify_options(v: &VerifyFile) -> Result<VerifyOptions, ScenarioError> {
             Scenario::MAX_STEPS,
             "no more than the grid has steps",
         ),
+        (
+            "verify.error_blocks",
+            v.error_blocks,
+            Scenario::MAX_STEPS,
+            "no more than the grid has steps",
+        ),
+        (
+            "verify.random_corners",
+            v.random_corners,
+            max_random,
+            "corner samples per tube",
+        ),
     ];
     for (field, n, max, why) in caps {
         if let Some(n) = n {
@@ -655,6 +670,22 @@ fn verify_options(v: &VerifyFile) -> Result<VerifyOptions, ScenarioError> {
     }
     if let Some(c) = v.counterexample_sims {
         o.counterexample_sims = c;
+    }
+    if let Some(c) = v.random_corners {
+        o.dryvr.random_corners = c;
+    }
+    if let Some(d) = v.designed_errors {
+        o.dryvr.designed_errors = d;
+    }
+    if let Some(b) = v.error_blocks {
+        o.dryvr.error_blocks = b;
+    }
+    if let Some(a) = v.attack_budget {
+        o.attack_budget = a;
+    }
+    if let Some(f) = &v.fresh {
+        o.fresh = f.clone();
+        o.fresh.validate().map_err(|m| bad("verify.fresh", m))?;
     }
     o.dryvr.validate().map_err(|m| bad("verify", m))?;
     if o.dryvr.random_count() == 0 && !o.dryvr.axis_samples {

@@ -10,7 +10,7 @@ use serde::de::{self, DeserializeSeed, Deserializer, MapAccess, SeqAccess, Visit
 use serde::Deserialize;
 use serde_json::{Map, Value};
 
-use crate::analysis::{DarepcOptions, FalsifyOptions, SimulateOptions};
+use crate::analysis::{DarepcOptions, FalsifyOptions, FreshRuns, SimulateOptions};
 use crate::hybrid::Limits;
 use crate::report::PlotHint;
 
@@ -363,6 +363,21 @@ pub struct VerifyFile {
     /// Simulations drawn beside the tubes in the result.
     #[serde(default)]
     pub display_runs: Option<usize>,
+    /// Random corners of the initial box simulated when it has too many to try all.
+    #[serde(default)]
+    pub random_corners: Option<usize>,
+    /// Set-valued sensors: add the designed error sequences (constant corners, switches) to each segment's samples.
+    #[serde(default)]
+    pub designed_errors: Option<bool>,
+    /// Set-valued sensors without axis samples: blocks of control periods the designed sequences switch between.
+    #[serde(default)]
+    pub error_blocks: Option<usize>,
+    /// Simulations of the adversarial search run on every partition with a set-valued sensor before it is called safe (0: none).
+    #[serde(default)]
+    pub attack_budget: Option<usize>,
+    /// The fresh-run validation behind `safe`: `{"epsilon": ε, "delta": δ}`.
+    #[serde(default)]
+    pub fresh: Option<FreshRuns>,
 }
 
 /// What a section must be, for messages: "an object" (the key's own words).
