@@ -450,7 +450,7 @@ fn write(
         verdict: res.verdict,
         guarantee: res.guarantee.clone(),
         partitions: res.partitions.clone(),
-        counterexample: None,
+        counterexample: res.counterexample.as_ref().and_then(|c| c.run.clone()),
         stats: VerifyStats {
             partitions: res.partitions.len(),
             refinements: res.stats.refine_state,
@@ -493,6 +493,18 @@ fn write(
         written.push(path);
     }
     Ok(written)
+}
+
+/// A run's initial state, compactly.
+fn fmt_start(init: &[Vec<f64>]) -> String {
+    let agents: Vec<String> = init
+        .iter()
+        .map(|x| {
+            let v: Vec<String> = x.iter().map(|v| format!("{v:.4}")).collect();
+            format!("[{}]", v.join(", "))
+        })
+        .collect();
+    agents.join("; ")
 }
 
 fn summary(res: &DarepcResult, v: Option<&Validation>, t: Timing, written: &[PathBuf]) {
@@ -540,6 +552,22 @@ fn summary(res: &DarepcResult, v: Option<&Validation>, t: Timing, written: &[Pat
             b.join("; "),
             c.cells.len()
         );
+        if let Some(cx) = &c.run {
+            let r = &cx.run;
+            println!(
+                "  a run from X_c whose every observation lies in M violates R at t = {} (robustness {:.3}); start {}{}",
+                r.violation_time
+                    .map_or("–".to_string(), |t| format!("{t:.2} s")),
+                r.robustness,
+                fmt_start(&r.init),
+                if cx.errors.is_empty() {
+                    String::new()
+                } else {
+                    "; its observation errors are in result.json (result.counterexample.run.errors)"
+                        .to_string()
+                }
+            );
+        }
     }
     if let Some(v) = v {
         println!(

@@ -44,7 +44,9 @@ pub(crate) fn guarantee(g: &Guarantee) -> String {
             fresh_runs,
             ..
         } => {
-            let mut s = if *tubes > 0 {
+            let mut s = if *tubes > 0 && *fresh_runs == 0 {
+                format!("probabilistic ({method}), no bound on its error: rests on {tubes} tubes of >= {samples} simulations each ({random_samples} random)")
+            } else if *tubes > 0 {
                 format!("probabilistic ({method}): >= {samples} simulations per tube ({random_samples} random), {tubes} tubes")
             } else {
                 format!("probabilistic ({method}): {samples} simulations")

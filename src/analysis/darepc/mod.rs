@@ -760,6 +760,7 @@ pub fn darepc(
         opts,
         tubes,
         fresh.as_ref(),
+        counterexample.as_ref(),
     );
     let g = &learner.grid;
     let environment = EnvironmentResult {
@@ -1033,6 +1034,7 @@ fn guarantee(
     opts: &DarepcOptions,
     tubes: usize,
     fresh: Option<&FreshReport>,
+    counterexample: Option<&SetCounterexample>,
 ) -> Guarantee {
     let pc = format!(
         "the contract M over the kept environments Ẽ held on {:.2} % of {} fresh samples drawn uniformly over Ẽ, so its true conformance there is >= {:.2} % with confidence {} % ({}); it was calibrated to {:.2} % on its {} training samples (Proposition 2 read on them gives >= {:.2} %, an optimistic figure: M was fitted and Ẽ chosen on those samples)",
@@ -1077,6 +1079,17 @@ fn guarantee(
                 statement: format!(
                     "every partition's reach tubes, computed with one contract sensor M, satisfy R, and an adversarial search of {} runs per partition (observation errors inside M) found no violation: a run from X0 under an environment of Ẽ satisfies R if every observation along it lies in M(x) and the tubes hold; for the tubes, under M: {statement}; {pc}. Conformance is per observation over the sampling distribution, not per run",
                     opts.attack_budget
+                ),
+            }
+        }
+        (Verdict::Unsafe, _) if counterexample.is_some_and(|c| c.run.is_some()) => {
+            let t = counterexample
+                .and_then(|c| c.run.as_ref())
+                .and_then(|r| r.run.violation_time)
+                .unwrap_or(f64::NAN);
+            Guarantee::Sound {
+                basis: format!(
+                    "under the contract sensor M: a run from X_c whose every observation lies in M(x) violates R at t = {t:.2} s, re-validated by tighter integrations and replayable from its initial state, seed and recorded error sequence. It refutes 'safe under M' (a claim about the model with M as its perception), not the real observer: whether the observer errs like this is not shown, so simulate from X_c under Ẽ with the observer to look for a real failure; {pc}"
                 ),
             }
         }
