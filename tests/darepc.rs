@@ -300,6 +300,13 @@ fn reduced(
         let replay = versa::hybrid::simulate_run(&s, &run.run.init, run.run.seed);
         assert_eq!(replay.traces, run.run.traces);
         assert!(!replay.satisfied);
+        // Sound under M: the basis says so, and that it is not the real observer.
+        match &res.guarantee {
+            Guarantee::Sound { basis } => {
+                assert!(basis.contains("under the contract sensor M"), "{basis}")
+            }
+            g => panic!("a conforming counterexample is sound under M: {g:?}"),
+        }
         assert!(c
             .init
             .iter()
