@@ -760,8 +760,14 @@ pub fn darepc(
         opts,
         tubes,
         fresh.as_ref(),
-        counterexample.as_ref(),
     );
+    // A concrete run conforming to M refutes "safe under M" outright.
+    let guarantee = match counterexample.as_ref().and_then(|c| c.run.as_ref()) {
+        Some(run) if verdict == Verdict::Unsafe => {
+            conforming_guarantee(run, &conformance_statement(&contract, &validation))
+        }
+        _ => guarantee,
+    };
     let g = &learner.grid;
     let environment = EnvironmentResult {
         bounds: g.environment().bounds.clone(),
@@ -1026,17 +1032,9 @@ fn display_path(p: &str) -> String {
     }
 }
 
-fn guarantee(
-    verdict: Verdict,
-    partitions: &[Partition],
-    contract: &Contract,
-    validation: &Conformance,
-    opts: &DarepcOptions,
-    tubes: usize,
-    fresh: Option<&FreshReport>,
-    counterexample: Option<&SetCounterexample>,
-) -> Guarantee {
-    let pc = format!(
+/// What the contract's conformance rests on, in words.
+fn conformance_statement(contract: &Contract, validation: &Conformance) -> String {
+    format!(
         "the contract M over the kept environments Ẽ held on {:.2} % of {} fresh samples drawn uniformly over Ẽ, so its true conformance there is >= {:.2} % with confidence {} % ({}); it was calibrated to {:.2} % on its {} training samples (Proposition 2 read on them gives >= {:.2} %, an optimistic figure: M was fitted and Ẽ chosen on those samples)",
         100.0 * validation.joint,
         validation.samples,
@@ -1046,7 +1044,30 @@ fn guarantee(
         100.0 * contract.training.joint,
         contract.training.samples,
         100.0 * contract.training.lower_bound,
-    );
+    )
+}
+
+/// The guarantee of `unsafe` by a run whose observations all lie in M(x).
+fn conforming_guarantee(run: &Counterexample, pc: &str) -> Guarantee {
+    let t = run.run.violation_time.unwrap_or(f64::NAN);
+    Guarantee::Sound {
+        basis: format!(
+            "under the contract sensor M: a run from X_c whose every observation lies in M(x) violates R at t = {t:.2} s, confirmed as `falsify` confirms a run (replayed with tighter integrations for a continuous plant; a discrete-time plant is evaluated step by step) and replayable from its initial state, seed and recorded error sequence. It refutes 'safe under M' (a claim about the model with M as its perception), not the real observer: whether the observer errs like this is not shown, so simulate from X_c under Ẽ with the observer to look for a real failure; {pc}"
+        ),
+    }
+}
+
+/// What the verdict guarantees (besides a conforming counterexample: [`conforming_guarantee`]).
+fn guarantee(
+    verdict: Verdict,
+    partitions: &[Partition],
+    contract: &Contract,
+    validation: &Conformance,
+    opts: &DarepcOptions,
+    tubes: usize,
+    fresh: Option<&FreshReport>,
+) -> Guarantee {
+    let pc = conformance_statement(contract, validation);
     let samples = partitions
         .iter()
         .filter_map(|p| p.tree.as_ref().map(|t| t.samples))
@@ -1079,17 +1100,6 @@ fn guarantee(
                 statement: format!(
                     "every partition's reach tubes, computed with one contract sensor M, satisfy R, and an adversarial search of {} runs per partition (observation errors inside M) found no violation: a run from X0 under an environment of Ẽ satisfies R if every observation along it lies in M(x) and the tubes hold; for the tubes, under M: {statement}; {pc}. Conformance is per observation over the sampling distribution, not per run",
                     opts.attack_budget
-                ),
-            }
-        }
-        (Verdict::Unsafe, _) if counterexample.is_some_and(|c| c.run.is_some()) => {
-            let t = counterexample
-                .and_then(|c| c.run.as_ref())
-                .and_then(|r| r.run.violation_time)
-                .unwrap_or(f64::NAN);
-            Guarantee::Sound {
-                basis: format!(
-                    "under the contract sensor M: a run from X_c whose every observation lies in M(x) violates R at t = {t:.2} s, re-validated by tighter integrations and replayable from its initial state, seed and recorded error sequence. It refutes 'safe under M' (a claim about the model with M as its perception), not the real observer: whether the observer errs like this is not shown, so simulate from X_c under Ẽ with the observer to look for a real failure; {pc}"
                 ),
             }
         }
