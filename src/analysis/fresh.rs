@@ -16,9 +16,9 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::simulate::random_run;
 use super::verify::Partition;
-use crate::geom::{mix, rng_for};
-use crate::hybrid::{simulate_run, ReachTree, Run, Scenario};
+use crate::hybrid::{ReachTree, Run, Scenario};
 
 /// Settings of the fresh-run validation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -121,27 +121,21 @@ pub fn validate_fresh(
     let escapes: Vec<Option<String>> = (0..k)
         .into_par_iter()
         .map(|i| {
-            let run_seed = mix(seed, i as u64);
-            let mut rng = rng_for(run_seed, u64::MAX);
-            let x0: Vec<Vec<f64>> = scn
-                .agents
-                .iter()
-                .map(|a| a.init.sample_uniform(&mut rng))
-                .collect();
-            let run = simulate_run(scn, &x0, run_seed);
+            let run = random_run(scn, seed, i);
             let trees: Vec<&ReachTree> = leaves
                 .iter()
                 .filter(|p| {
                     p.init
                         .iter()
-                        .zip(&x0)
+                        .zip(&run.init)
                         .all(|(b, x)| b.intervals().iter().zip(x).all(|(iv, v)| iv.contains(*v)))
                 })
                 .filter_map(|p| p.tree.as_ref())
                 .collect();
             first_escape(&trees, &run, scn.dt).map(|(agent, t, mode)| {
                 format!(
-                    "fresh run {i} (seed {run_seed}) of agent '{agent}' leaves the tubes at t = {t} in mode '{mode}'{}",
+                    "fresh run {i} (seed {}) of agent '{agent}' leaves the tubes at t = {t} in mode '{mode}'{}",
+                    run.seed,
                     if run.diverged_at.is_some() {
                         " (its integration diverged)"
                     } else {

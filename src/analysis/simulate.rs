@@ -77,16 +77,7 @@ pub fn simulate(scn: &Scenario, opts: &SimulateOptions) -> SimulateResult {
     let seed = opts.seed.unwrap_or(scn.seed);
     let runs: Vec<Run> = (0..opts.runs)
         .into_par_iter()
-        .map(|i| {
-            let run_seed = mix(seed, i as u64);
-            let mut rng = rng_for(run_seed, u64::MAX);
-            let x0: Vec<Vec<f64>> = scn
-                .agents
-                .iter()
-                .map(|a| a.init.sample_uniform(&mut rng))
-                .collect();
-            simulate_run(scn, &x0, run_seed)
-        })
+        .map(|i| random_run(scn, seed, i))
         .collect();
     let satisfied = runs.iter().filter(|r| r.satisfied).count();
     let failed = runs.iter().filter(|r| r.diverged_at.is_some()).count();
@@ -178,4 +169,17 @@ pub fn simulate(scn: &Scenario, opts: &SimulateOptions) -> SimulateResult {
         guarantee,
         counterexample,
     }
+}
+
+/// Run `i` of a seeded batch: its initial state drawn uniformly from each
+/// agent's box with the run's own seed, then simulated with it.
+pub(crate) fn random_run(scn: &Scenario, seed: u64, i: usize) -> Run {
+    let run_seed = mix(seed, i as u64);
+    let mut rng = rng_for(run_seed, u64::MAX);
+    let x0: Vec<Vec<f64>> = scn
+        .agents
+        .iter()
+        .map(|a| a.init.sample_uniform(&mut rng))
+        .collect();
+    simulate_run(scn, &x0, run_seed)
 }

@@ -165,6 +165,29 @@ pub(crate) fn has_set_valued_sensor(scn: &Scenario, init: &[BoxN]) -> bool {
     })
 }
 
+/// The adversarial search on a partition: its simulations, the confirmed
+/// run conforming to the sensors' sets that violates the requirement (if
+/// any), and the violations it rejected.
+fn attack(
+    scn: &Scenario,
+    init: &[BoxN],
+    opts: &VerifyOptions,
+    seed: u64,
+) -> (usize, Option<Found>, Vec<String>) {
+    let res = falsify_in(scn, init, &opts.attack(), mix(seed, 0xA77AC));
+    let found = res.counterexample.map(|c| {
+        let Guarantee::Sound { basis } = res.guarantee else {
+            unreachable!("a confirmed counterexample is sound")
+        };
+        Found {
+            run: c.run,
+            errors: c.errors,
+            basis,
+        }
+    });
+    (res.simulations, found, res.rejected)
+}
+
 /// Initial states to try as counterexamples: the tubes' own sample points
 /// (centre, axis extremes, corners) of every agent's box, then the centre
 /// and uniform random points.
@@ -207,21 +230,13 @@ fn analyse(
     };
     if check == Truth::True {
         if attackable {
-            let res = falsify_in(scn, init, &opts.attack(), mix(seed, 0xA77AC));
-            simulations += res.simulations;
-            if let Some(c) = res.counterexample {
+            let (sims, found, _) = attack(scn, init, opts, seed);
+            simulations += sims;
+            if let Some(found) = found {
                 let reason = format!(
                     "every tube box satisfies the requirement, but a run whose observations stay in the sensor's sets violates it at t = {} (the tubes miss it)",
-                    c.run.violation_time.unwrap_or(f64::NAN)
+                    found.run.violation_time.unwrap_or(f64::NAN)
                 );
-                let Guarantee::Sound { basis } = res.guarantee else {
-                    unreachable!("a confirmed counterexample is sound")
-                };
-                let found = Found {
-                    run: c.run,
-                    errors: c.errors,
-                    basis,
-                };
                 return Ok(unsafe_outcome(tree, found, simulations, reason));
             }
         }
@@ -273,24 +288,16 @@ fn analyse(
         }
     }
     if attackable {
-        let res = falsify_in(scn, init, &opts.attack(), mix(seed, 0xA77AC));
-        simulations += res.simulations;
-        if let Some(c) = res.counterexample {
+        let (sims, found, attack_rejected) = attack(scn, init, opts, seed);
+        simulations += sims;
+        if let Some(found) = found {
             let reason = format!(
                 "a run from this partition whose observations stay in the sensor's sets violates the requirement at t = {}",
-                c.run.violation_time.unwrap_or(f64::NAN)
+                found.run.violation_time.unwrap_or(f64::NAN)
             );
-            let Guarantee::Sound { basis } = res.guarantee else {
-                unreachable!("a confirmed counterexample is sound")
-            };
-            let found = Found {
-                run: c.run,
-                errors: c.errors,
-                basis,
-            };
             return Ok(unsafe_outcome(tree, found, simulations, reason));
         }
-        rejected.extend(res.rejected);
+        rejected.extend(attack_rejected);
     }
     let failed = tree.nodes.iter().find_map(|n| match &n.end {
         crate::hybrid::NodeEnd::Failed { reason, .. } => Some(reason.clone()),
