@@ -15,6 +15,7 @@ pub mod contracts;
 pub mod expr;
 pub mod geom;
 pub mod hybrid;
+pub mod numeric;
 pub mod plot;
 pub mod prelude;
 pub mod reach;
