@@ -21,6 +21,7 @@ pub mod reach;
 pub mod report;
 pub mod scenario;
 pub mod sensors;
+mod text;
 
 /// The README's examples, run as doctests so they never rot.
 #[cfg(doctest)]

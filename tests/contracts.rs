@@ -14,10 +14,11 @@ use versa::contracts::{
     hoeffding_epsilon, hoeffding_samples, learn, sample, Basis, Contract, Dataset, Environment,
     LearnOptions, ModelSpec, Observer, SampleOptions, Synthetic,
 };
+use versa::contracts::{ContractSensor, ObserverSensor};
 use versa::geom::{mix, rng_for, BoxN, Interval};
 use versa::hybrid::simulate_run;
 use versa::scenario::{self, Registry};
-use versa::sensors::{ContractSensor, ObserverSensor, Sensor};
+use versa::sensors::Sensor;
 
 fn names() -> Vec<String> {
     ["x", "y", "v"].iter().map(|s| s.to_string()).collect()
@@ -278,7 +279,13 @@ fn sample_sizes_follow_proposition_2() {
 #[test]
 fn autoland_verified_with_a_learned_contract() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/autoland-contract.json");
-    let l = scenario::load(&path, &Registry::with_builtins()).unwrap();
+    let mut l = scenario::load(&path, &Registry::with_builtins()).unwrap();
+    // Loading does not learn: the sensor waits, and an analysis says why.
+    assert_eq!(l.contract_to_learn, Some(0));
+    let err = verify(&l.scenario, &l.verify).unwrap_err().to_string();
+    assert!(err.contains("not learned yet"), "{err}");
+    assert!(l.learn_contract(&|_| {}).unwrap().is_some());
+    assert_eq!(l.contract_to_learn, None);
     let res = verify(&l.scenario, &l.verify).unwrap();
     assert_eq!(res.verdict, Verdict::Safe);
     let p = l.perception.as_ref().unwrap();

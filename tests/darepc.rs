@@ -7,12 +7,12 @@ use std::sync::Arc;
 
 use versa::analysis::darepc::{darepc, validate_runs, Hooks, ValidationOptions};
 use versa::analysis::Verdict;
+use versa::contracts::ContractSensor;
 use versa::expr::Truth;
 use versa::geom::BoxN;
 use versa::hybrid::reach_tree;
 use versa::reach::Guarantee;
 use versa::scenario::{self, Loaded, Registry};
-use versa::sensors::ContractSensor;
 
 fn load(name: &str) -> Loaded {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -927,7 +927,7 @@ mod fuzz {
                     let d = Dataset::read_csv(&super::files().join("data-good.csv")).unwrap();
                     let _ = c.conformance(&d);
                     let region = c.region.clone();
-                    let s = versa::sensors::ContractSensor::new(std::sync::Arc::new(c));
+                    let s = versa::contracts::ContractSensor::new(std::sync::Arc::new(c));
                     let _ = versa::sensors::Sensor::observe_set(&s, 0.0, region.intervals());
                 }
                 Err(e) => assert_field_error(&e.to_string(), &format!("seed {seed}")),

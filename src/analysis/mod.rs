@@ -5,6 +5,7 @@ pub mod confirm;
 pub mod darepc;
 pub mod falsify;
 pub mod fresh;
+pub mod perception;
 pub mod simulate;
 pub mod verify;
 
@@ -14,6 +15,7 @@ pub use falsify::{
     falsify, falsify_in, scripted_scenario, AgentErrors, FalsifyOptions, FalsifyResult,
 };
 pub use fresh::{validate_fresh, FreshReport, FreshRuns};
+pub use perception::{ContractSetup, Learned, Perception};
 pub use simulate::{simulate, SimulateOptions, SimulateResult};
 pub use verify::{
     points_in_tubes, verify, Counterexample, Partition, VerifyOptions, VerifyResult, VerifyStats,

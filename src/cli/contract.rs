@@ -10,7 +10,7 @@ use crate::contracts::{Conformance, Contract, Dataset};
 use crate::plot::contract_band_svg;
 use crate::scenario::Registry;
 
-use super::{load, progress, sanitize};
+use super::{load_only, progress, sanitize};
 
 /// The `contract` sub-commands.
 #[derive(Subcommand)]
@@ -70,7 +70,7 @@ fn learn(
     samples: Option<usize>,
     seed: Option<u64>,
 ) -> Result<()> {
-    let loaded = load(scenario, registry)?;
+    let loaded = load_only(scenario, registry)?;
     let mut p = loaded.perception.clone().with_context(|| {
         format!(
             "{}: no agent has an 'observer' to learn a contract for",

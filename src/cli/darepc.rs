@@ -18,7 +18,7 @@ use crate::report::{compact_run, Detail, PartitionRecord};
 use crate::report::{fnv1a_hex, Report};
 use crate::scenario::Registry;
 
-use super::{load, progress, sanitize};
+use super::{load_only, progress, sanitize};
 
 /// What the data cache was drawn with; a cache is reused only when all match.
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
@@ -135,7 +135,7 @@ pub struct Flags {
 /// Run `versa darepc`; returns the verdict (`None` for the convergence study).
 pub fn run(f: Flags, registry: &Registry) -> Result<Option<Verdict>> {
     let t0 = Instant::now();
-    let loaded = load(&f.scenario, registry)?;
+    let loaded = load_only(&f.scenario, registry)?;
     let p = loaded.perception.clone().with_context(|| {
         format!(
             "{}: DaRePC needs an agent with an 'observer' and an 'environment'",
@@ -297,7 +297,7 @@ fn study(
     let mut written = vec![dir.join("convergence.json")];
     std::fs::write(&written[0], serde_json::to_string_pretty(&c)? + "\n")
         .with_context(|| format!("cannot write {}", written[0].display()))?;
-    let mut grid = crate::analysis::darepc::EnvGrid::new(&p.environment, &opts.cell)?;
+    let mut grid = crate::contracts::EnvGrid::new(&p.environment, &opts.cell)?;
     println!(
         "versa darepc --convergence — {} samples, pr = {}, cells of {:?}, {:.1} s",
         data.len(),

@@ -450,8 +450,24 @@ fn is_darepc_result(text: &str) -> bool {
         .is_ok_and(|v| v.get("result").is_some() && v.get("timing").is_some())
 }
 
-fn load(path: &Path, registry: &Registry) -> Result<Loaded> {
+/// Load a scenario file as it is (a `contract` sensor without a file still waits for its contract).
+fn load_only(path: &Path, registry: &Registry) -> Result<Loaded> {
     scenario::load(path, registry).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+/// Load a scenario file and learn the contract a `contract` sensor without a file waits for (with progress).
+fn load(path: &Path, registry: &Registry) -> Result<Loaded> {
+    let mut loaded = load_only(path, registry)?;
+    if let Some(setup) = loaded.perception.as_ref().and_then(|p| p.setup.clone()) {
+        if loaded.contract_to_learn.is_some() {
+            let total = (setup.samples + setup.validation) as u64;
+            progress::count("learning the contract", total, |tick| {
+                loaded.learn_contract(tick)
+            })
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        }
+    }
+    Ok(loaded)
 }
 
 /// A budget check of a command-line override, as a load error would read.

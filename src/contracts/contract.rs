@@ -195,8 +195,8 @@ impl Contract {
         let c: Contract = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
             let path = e.path().to_string();
             ContractError::invalid(
-                crate::scenario::clip(if path == "." { "(file)" } else { &path }, 200),
-                crate::scenario::serde_message(&e.into_inner()),
+                crate::text::clip(if path == "." { "(file)" } else { &path }, 200),
+                crate::text::serde_message(&e.into_inner()),
             )
         })?;
         de.end().map_err(|e| {
@@ -212,8 +212,8 @@ impl Contract {
         c.check().map_err(|e| match e {
             // Names from the file may be long: keep the message readable.
             ContractError::Invalid { field, message } => ContractError::Invalid {
-                field: crate::scenario::clip(&field, 200),
-                message: crate::scenario::clip(&message, 800),
+                field: crate::text::clip(&field, 200),
+                message: crate::text::clip(&message, 800),
             },
             other => other,
         })?;
@@ -235,7 +235,7 @@ impl Contract {
         {
             return bad(
                 &format!("state_names[{i}]"),
-                format!("'{}' is empty or repeated", crate::scenario::echo(s)),
+                format!("'{}' is empty or repeated", crate::text::echo(s)),
             );
         }
         let open = |v: f64| v > 0.0 && v < 1.0;
@@ -266,7 +266,7 @@ impl Contract {
             if self.dims[..k].iter().any(|o| o.var == d.var) {
                 return bad(
                     &at("var"),
-                    format!("'{}' has two contracts", crate::scenario::echo(&d.var)),
+                    format!("'{}' has two contracts", crate::text::echo(&d.var)),
                 );
             }
             if !(d.index < n && names[d.index] == d.var) {
@@ -275,7 +275,7 @@ impl Contract {
                     format!(
                         "{} is not the index of '{}' in state_names",
                         d.index,
-                        crate::scenario::echo(&d.var)
+                        crate::text::echo(&d.var)
                     ),
                 );
             }
@@ -363,7 +363,7 @@ fn model_check(m: &Model, names: &[String]) -> Result<(), (String, String)> {
                 format!("index[{j}]"),
                 format!(
                     "{i} is not the index of '{}' in state_names",
-                    crate::scenario::echo(name)
+                    crate::text::echo(name)
                 ),
             ));
         }

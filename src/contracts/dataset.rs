@@ -237,7 +237,7 @@ impl Dataset {
                         format!(
                         "header column {} `{}`: expected x.NAME…, e.NAME…, y.NAME… in that order",
                         c + 1,
-                        crate::scenario::echo(&col)
+                        crate::text::echo(&col)
                     ),
                     ))
                 }
@@ -259,7 +259,7 @@ impl Dataset {
                     path,
                     format!(
                         "header: column name `{}` is empty or repeated",
-                        crate::scenario::echo(n.1)
+                        crate::text::echo(n.1)
                     ),
                 ));
             }
@@ -279,7 +279,7 @@ impl Dataset {
                         format!(
                             "line {}: `{}` is not a number",
                             l + 3,
-                            crate::scenario::echo(&f)
+                            crate::text::echo(&f)
                         ),
                     )
                 })?;
@@ -292,8 +292,8 @@ impl Dataset {
                         format!(
                             "line {}, column `{}`: `{}` is not a finite number",
                             l + 3,
-                            crate::scenario::echo(&col),
-                            crate::scenario::echo(&f.trim())
+                            crate::text::echo(&col),
+                            crate::text::echo(&f.trim())
                         ),
                     ));
                 }
@@ -315,7 +315,7 @@ impl Dataset {
                         format!(
                             "line {}: run `{}` is not a run number",
                             l + 3,
-                            crate::scenario::echo(&r)
+                            crate::text::echo(&r)
                         ),
                     )
                 })?;

@@ -4,28 +4,34 @@
 //! that the joint empirical conformance reaches pr + ε (Proposition 2).
 //!
 //! A learned [`Contract`] becomes a set-valued sensor
-//! ([`crate::sensors::ContractSensor`]) for the reach engine.
+//! ([`ContractSensor`]) for the reach engine.
 
 mod basis;
 mod contract;
 mod dataset;
 mod environment;
+mod grid;
 mod learn;
 mod map;
 mod observer;
+mod observer_sensor;
 pub mod regress;
+mod sensor;
 mod synthetic;
 
 pub use basis::{Basis, Model};
 pub use contract::{Conformance, Contract, DimContract};
 pub use dataset::{sample, sample_with, Dataset, Distribution, SampleOptions};
 pub use environment::Environment;
+pub use grid::{Cell, EnvGrid};
 pub use learn::{
     confidence_percent, hoeffding_epsilon, hoeffding_samples, learn, LearnOptions, ModelSpec,
     MAX_SAMPLES, SELF,
 };
 pub use map::ErrorMap;
 pub use observer::{Observer, ObserverRun};
+pub use observer_sensor::ObserverSensor;
+pub use sensor::ContractSensor;
 pub use synthetic::Synthetic;
 
 use thiserror::Error;

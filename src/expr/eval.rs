@@ -1,89 +1,11 @@
 //! Evaluation of bound expressions: one generic walker over [`Scalar`]s,
 //! instantiated for `f64` (points) and [`Interval`] (sound enclosures),
-//! and the three-valued [`Truth`] of interval comparisons.
+//! with the three-valued [`Truth`] of interval comparisons.
 
-use std::ops::Not;
-
-use serde::{Deserialize, Serialize};
-
-use crate::geom::Interval;
+use crate::geom::{Interval, Truth};
 
 use super::bind::{BoolOp, Bound, CmpOp, Fn1, Fn2, NumOp, Root};
 use super::scalar::Scalar;
-
-/// A three-valued (Kleene) truth value: the result of a comparison on intervals.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Truth {
-    /// Holds for every point.
-    True,
-    /// Holds for no point.
-    False,
-    /// May or may not hold.
-    Unknown,
-}
-
-impl Truth {
-    /// Kleene conjunction.
-    pub fn and(self, o: Truth) -> Truth {
-        match (self, o) {
-            (Truth::False, _) | (_, Truth::False) => Truth::False,
-            (Truth::True, Truth::True) => Truth::True,
-            _ => Truth::Unknown,
-        }
-    }
-
-    /// Kleene disjunction.
-    pub fn or(self, o: Truth) -> Truth {
-        match (self, o) {
-            (Truth::True, _) | (_, Truth::True) => Truth::True,
-            (Truth::False, Truth::False) => Truth::False,
-            _ => Truth::Unknown,
-        }
-    }
-
-    /// Kleene negation (`Unknown` stays `Unknown`).
-    #[allow(clippy::should_implement_trait)]
-    pub fn not(self) -> Truth {
-        match self {
-            Truth::True => Truth::False,
-            Truth::False => Truth::True,
-            Truth::Unknown => Truth::Unknown,
-        }
-    }
-
-    /// Whether this is `True`.
-    pub fn is_true(self) -> bool {
-        self == Truth::True
-    }
-
-    /// Whether this is `False`.
-    pub fn is_false(self) -> bool {
-        self == Truth::False
-    }
-
-    /// Whether this is `Unknown`.
-    pub fn is_unknown(self) -> bool {
-        self == Truth::Unknown
-    }
-}
-
-impl From<bool> for Truth {
-    fn from(b: bool) -> Truth {
-        if b {
-            Truth::True
-        } else {
-            Truth::False
-        }
-    }
-}
-
-impl Not for Truth {
-    type Output = Truth;
-    fn not(self) -> Truth {
-        Truth::not(self)
-    }
-}
 
 /// Evaluate a numeric subtree.
 pub(crate) fn eval_num<T: Scalar>(op: &NumOp, s: &[T]) -> T {

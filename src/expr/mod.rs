@@ -63,9 +63,9 @@ mod proptests;
 #[cfg(test)]
 mod tests;
 
+pub use crate::geom::Truth;
 pub use ast::{Expr, VarRef};
 pub use bind::{Binding, Bound, ExprType};
-pub use eval::Truth;
 pub use scalar::Scalar;
 
 /// Whether an expression reads the time `t` (a bare `t`; `agent.t` is a state).

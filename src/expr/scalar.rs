@@ -7,7 +7,7 @@
 
 use crate::geom::Interval;
 
-use super::eval::Truth;
+use crate::geom::Truth;
 
 /// A number type expressions can be evaluated on.
 pub trait Scalar: Copy {

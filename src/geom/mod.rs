@@ -4,11 +4,13 @@ mod boxn;
 mod interval;
 mod pipe;
 mod sampling;
+mod truth;
 
 pub use boxn::BoxN;
 pub use interval::Interval;
 pub use pipe::{Obstacle, Pipe};
 pub use sampling::{gaussian, halton, mix, rng_for, Rng};
+pub use truth::Truth;
 
 use thiserror::Error;
 

@@ -11,7 +11,7 @@ use parry3d_f64::query;
 use parry3d_f64::shape::{Capsule, Cuboid};
 use serde::{Deserialize, Serialize};
 
-use crate::expr::Truth;
+use super::Truth;
 
 /// A box obstacle: centre, half-extents in its own frame, and a yaw about z.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

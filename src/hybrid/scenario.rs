@@ -437,6 +437,8 @@ impl ScenarioBuilder {
                         // A pipeline has point semantics only; analyses that
                         // need sets say so when they run.
                         SensorError::NoSetSemantics(_) => Ok(()),
+                        // A contract still to be learned: checked once it is.
+                        SensorError::NotReady(_) => Ok(()),
                         _ if a.sensor.is_exact() => Ok(()),
                         e => Err(e),
                     })

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use serde_json::Value;
 
 use super::budget::{self, at_most, MAX_REFINEMENTS};
-use super::perception::{perception, perception_sensor, Perception};
+use super::perception::{perception, perception_sensor, Learned, Perception};
 use super::registry::{Params, Registry};
 use super::spec::{
     AgentFile, IntegratorFile, OneOrMany, RequirementFile, ScenarioFile, SensorFile, VerifyFile,
@@ -16,6 +16,8 @@ use crate::agents::{
     Agent, ExprAgent, ExprAgentSpec, ExprControlSpec, ExprModeSpec, ExprTransitionSpec,
 };
 use crate::analysis::{DarepcOptions, FalsifyOptions, SimulateOptions, VerifyOptions};
+use crate::contracts::ContractError;
+use crate::contracts::ContractSensor;
 use crate::expr::{Bound, Expr};
 use crate::geom::{BoxN, Interval};
 use crate::hybrid::{AgentSpec, Layout, Scenario, ScenarioError};
@@ -42,6 +44,36 @@ pub struct Loaded {
     pub perception: Option<Perception>,
     /// DaRePC settings (with the `verify` section's reach method).
     pub darepc: DarepcOptions,
+    /// The agent whose `contract` sensor has no file: its contract is
+    /// learned by [`Loaded::learn_contract`] (until then the sensor is a
+    /// [`PendingContract`](crate::sensors::PendingContract)).
+    pub contract_to_learn: Option<usize>,
+}
+
+impl Loaded {
+    /// Learn the contract of a `contract` sensor without a file (drawing the
+    /// perception data with `progress`, one call per observation) and put it
+    /// in the scenario; `None` when no sensor waits for one.
+    pub fn learn_contract(
+        &mut self,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Option<Learned>, ContractError> {
+        let Some(i) = self.contract_to_learn else {
+            return Ok(None);
+        };
+        let p = self
+            .perception
+            .as_ref()
+            .filter(|p| p.agent == i)
+            .ok_or_else(|| {
+                ContractError::invalid("contract", "no perception for the contract sensor")
+            })?;
+        let learned = p.learn(&self.scenario, progress)?;
+        self.scenario.agents[i].sensor =
+            Arc::new(ContractSensor::new(Arc::new(learned.contract.clone())));
+        self.contract_to_learn = None;
+        Ok(Some(learned))
+    }
 }
 
 fn bad(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
@@ -118,12 +150,13 @@ pub fn build(
         }
     }
     // Sensors that need the perception replace the ideal placeholders.
-    let placeholders = specs.clone();
+    let mut contract_to_learn = None;
     for (i, a) in file.agents.iter().enumerate() {
         if let Some(sf) = &a.sensor {
-            let scn = || assemble(placeholders.clone());
-            if let Some(s) = perception_sensor(sf, i, &states[i], perception.as_ref(), &scn, base)?
-            {
+            if let Some(s) = perception_sensor(sf, i, &states[i], perception.as_ref(), base)? {
+                if sf.kind == "contract" && sf.path.is_none() {
+                    contract_to_learn = Some(i);
+                }
                 specs[i].sensor = s;
             }
         }
@@ -150,6 +183,7 @@ pub fn build(
         falsify: file.falsify,
         plot: file.plot,
         perception,
+        contract_to_learn,
     })
 }
 
@@ -224,7 +258,7 @@ fn darepc_options(
             ));
         }
     }
-    crate::analysis::darepc::EnvGrid::new(&p.environment, &d.cell)
+    crate::contracts::EnvGrid::new(&p.environment, &d.cell)
         .map_err(super::perception::contract_err)?;
     if let Some(list) = &d.refine {
         if let Some(s) = list.iter().find(|s| !p.state_names.contains(s)) {

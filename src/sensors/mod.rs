@@ -7,19 +7,17 @@
 //! pipeline) says so with [`SensorError::NoSetSemantics`], never a guess.
 
 pub mod camera;
-mod contract;
 mod ideal;
 pub mod lab;
 mod noisy;
-mod observer;
+mod pending;
 mod recorder;
 pub mod render;
 mod scripted;
 
-pub use contract::ContractSensor;
 pub use ideal::Ideal;
 pub use noisy::NoisyBox;
-pub use observer::ObserverSensor;
+pub use pending::PendingContract;
 pub use recorder::{Record, Recorder};
 pub use scripted::{scriptable_dims, ErrorScript, Scripted, INSIDE};
 
@@ -44,6 +42,9 @@ pub enum SensorError {
         /// Dimension given.
         got: usize,
     },
+    /// The sensor is not usable yet (a contract still to be learned).
+    #[error("{0}")]
+    NotReady(String),
     /// The sensor failed (e.g. a pipeline error).
     #[error("sensor '{sensor}' failed: {message}")]
     Failed {

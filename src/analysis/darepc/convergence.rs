@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::EnvGrid;
 use crate::contracts::{learn, Conformance, Contract, ContractError, Dataset, LearnOptions};
-use crate::scenario::Perception;
+use crate::analysis::Perception;
 
 /// One contract of the study.
 #[derive(Clone, Debug, Serialize, Deserialize)]

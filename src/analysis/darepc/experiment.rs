@@ -13,7 +13,7 @@ use crate::analysis::verify::points_in_tubes;
 use crate::contracts::Contract;
 use crate::geom::{mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, Run, Scenario};
-use crate::scenario::Perception;
+use crate::analysis::Perception;
 
 /// How many validation runs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -14,7 +14,7 @@
 //!    - some tube box is partly outside R (or the reach fails, e.g. a tube
 //!      leaves the contract's state region) → RefineState (bisect X_c along
 //!      its widest normalised dimension) and push both halves, ShrinkEnv
-//!      (remove the worst cells, [`grid`]), relearn M_Ẽ;
+//!      (remove the worst cells, [`EnvGrid`]), relearn M_Ẽ;
 //!    - otherwise X_c is proved.
 //! 3. When the queue is empty, every partition proved with an older contract
 //!    is checked again with the final one (in parallel); those that no
@@ -26,30 +26,28 @@
 
 pub mod convergence;
 pub mod experiment;
-pub mod grid;
-
-use std::collections::VecDeque;
+pub use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Instant;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+pub use crate::contracts::{Cell, EnvGrid};
 pub use convergence::{convergence, Convergence, Stage};
 pub use experiment::{validate_runs, CheckedRun, Validation, ValidationOptions};
-pub use grid::{Cell, EnvGrid};
 
 use super::falsify::{falsify_in, FalsifyOptions};
 use super::fresh::{validate_fresh, FreshReport, FreshRuns};
 use super::verify::{dryvr_guarantee, has_set_valued_sensor, path_id, widest, Partition};
 use super::{Counterexample, Verdict, VerifyOptions};
+use crate::contracts::ContractSensor;
 use crate::contracts::{learn, Conformance, Contract, ContractError, Dataset};
 use crate::expr::Truth;
 use crate::geom::{mix, BoxN};
 use crate::hybrid::{reach_tree, ReachTree, Scenario};
 use crate::reach::{DryvrOptions, Guarantee, ReachError};
-use crate::scenario::Perception;
-use crate::sensors::ContractSensor;
+use crate::analysis::Perception;
 
 /// Settings of DaRePC (the scenario's `darepc` section).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -815,7 +813,7 @@ fn learn_first(
     perception: &Perception,
     kept: &Dataset,
     all: &Dataset,
-    setup: &crate::scenario::ContractSetup,
+    setup: &crate::analysis::ContractSetup,
 ) -> Result<Contract, ContractError> {
     let mut opts = setup.learn.clone();
     opts.epsilon = None;

@@ -17,7 +17,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::contracts::{Contract, ContractError, Dataset, Environment};
+use super::{Contract, ContractError, Dataset, Environment};
 use crate::geom::{BoxN, Interval, Rng};
 
 /// One cell of the grid, as reported.

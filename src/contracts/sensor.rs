@@ -5,9 +5,9 @@ use std::sync::Arc;
 
 use rand::Rng as _;
 
-use super::{Sensor, SensorError};
-use crate::contracts::Contract;
+use super::Contract;
 use crate::geom::{Interval, Rng};
+use crate::sensors::{Sensor, SensorError};
 
 /// The contract sensor: nominal observation M_c(x), error within ±M_r(x).
 #[derive(Clone, Debug)]
@@ -103,7 +103,7 @@ impl Sensor for ContractSensor {
             c.validation.as_ref().map_or(0, |v| v.samples),
             100.0 * c.validation.as_ref().map_or(f64::NAN, |v| v.joint),
             100.0 * c.validation.as_ref().map_or(f64::NAN, |v| v.lower_bound),
-            crate::contracts::confidence_percent(c.delta),
+            super::confidence_percent(c.delta),
             c.validation
                 .as_ref()
                 .map_or_else(|| "Hoeffding".into(), |v| v.basis()),

@@ -2,9 +2,9 @@
 
 use std::sync::Arc;
 
-use super::{Sensor, SensorError, SensorRun};
-use crate::contracts::{Observer, ObserverRun};
+use super::{Observer, ObserverRun};
 use crate::geom::{Interval, Rng};
+use crate::sensors::{Sensor, SensorError, SensorRun};
 
 /// The observer ĥ(·, e) at the environment `e`, as a sensor for simulation.
 /// It has no set semantics: verify with a perception contract instead.
