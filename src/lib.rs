@@ -10,6 +10,7 @@
 
 pub mod agents;
 pub mod analysis;
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod contracts;
 pub mod expr;

@@ -16,6 +16,7 @@
 //! }
 //! ```
 
+mod args;
 mod contract;
 mod darepc;
 mod keypoint_data;

@@ -14,23 +14,13 @@ use crate::sensors::camera::{
     RunwayCamera, Scene,
 };
 
+use super::args::numbers;
 use super::load;
 
 /// The environment grid of `--grid`: rows of ambient light…
 const GRID_AMBIENT: [f64; 3] = [0.2, 0.7, 1.2];
 /// …and columns of sun angle.
 const GRID_SUN: [f64; 3] = [-0.1, 0.25, 0.6];
-
-/// Parse `a,b,c` into numbers.
-pub(super) fn numbers(s: &str, what: &str) -> Result<Vec<f64>> {
-    s.split(',')
-        .map(|v| {
-            v.trim()
-                .parse::<f64>()
-                .with_context(|| format!("--{what}: `{v}` is not a number"))
-        })
-        .collect()
-}
 
 /// Render the view from `state` (default: the centre of the first agent's
 /// initial box) under `env` (default: nominal) to a PNG.

@@ -10,7 +10,7 @@ use crate::sensors::lab::{
 };
 use crate::sensors::render::montage;
 
-use super::render::numbers;
+use super::args::numbers;
 
 /// The environment grid of `--grid`: rows of ambient light…
 const GRID_AMBIENT: [f64; 3] = [0.0, -0.5, -1.0];

@@ -8,8 +8,8 @@ use anyhow::{bail, Context, Result};
 use crate::analysis::{simulate, SimulateOptions};
 use crate::scenario::Registry;
 
+use super::args::numbers;
 use super::load;
-use super::render::numbers;
 
 /// The `q`-quantile of sorted values.
 fn quantile(v: &[f64], q: f64) -> f64 {

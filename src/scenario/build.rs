@@ -132,7 +132,7 @@ pub fn build(
         b.build()
     };
     // Every count the file asks for, against the grid and the memory it
-    // needs, before anything runs (a contract sensor learns while loading).
+    // needs, before anything runs (a contract to learn is drawn later, by `Loaded::learn_contract`).
     let verify = verify_options(&file.verify)?;
     if file.simulate.runs == 0 {
         return Err(bad("simulate.runs", "must be at least 1"));

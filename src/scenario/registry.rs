@@ -128,17 +128,33 @@ pub struct ObserverContext<'a> {
 pub type ObserverFactory =
     dyn Fn(&ObserverContext) -> Result<Arc<dyn Observer>, ScenarioError> + Send + Sync;
 
-/// Agent and observer kinds by name.
-#[derive(Clone, Default)]
+/// Agent and observer kinds by name. [`Registry::default`] (and
+/// [`Registry::new`]) know the built-in kinds; [`Registry::empty`] only `expr`.
+#[derive(Clone)]
 pub struct Registry {
     kinds: Vec<(String, Arc<AgentFactory>)>,
     observers: Vec<(String, Arc<ObserverFactory>)>,
 }
 
+impl Default for Registry {
+    /// The built-in kinds ([`Registry::with_builtins`]).
+    fn default() -> Registry {
+        Registry::with_builtins()
+    }
+}
+
 impl Registry {
-    /// An empty registry (`expr` agents are always available).
+    /// The built-in kinds ([`Registry::with_builtins`]).
     pub fn new() -> Registry {
-        Registry::default()
+        Registry::with_builtins()
+    }
+
+    /// A registry without the built-in kinds (`expr` agents are always available).
+    pub fn empty() -> Registry {
+        Registry {
+            kinds: Vec::new(),
+            observers: Vec::new(),
+        }
     }
 
     /// The built-in kinds: `vanderpol` (`mu`, default 1), `aircraft`
@@ -147,7 +163,7 @@ impl Registry {
     /// course: `speed` 0.5 m/s, `period` 0.05 s) and `quadrotor-arch` (`u1`, default 1;
     /// `setpoint_state`, default false).
     pub fn with_builtins() -> Registry {
-        let mut r = Registry::new();
+        let mut r = Registry::empty();
         r.register("vanderpol", |p| {
             Ok(Arc::new(VanDerPol::new(p.f64_or("mu", 1.0)?)) as Arc<dyn Agent>)
         });

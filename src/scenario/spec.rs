@@ -252,7 +252,8 @@ pub struct SensorFile {
     pub width: Option<Value>,
     /// `contract`: a contract file written by `versa contract learn`
     /// (relative to the scenario file); without it the contract is learned
-    /// from the scenario's `contract` settings when the scenario is loaded.
+    /// from the scenario's `contract` settings before an analysis runs
+    /// (`Loaded::learn_contract`; the CLI does it with a progress bar).
     #[serde(default)]
     pub path: Option<String>,
     /// `observer`: the environment `name: value` it runs in (default: the nominal).

@@ -7,8 +7,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::EnvGrid;
-use crate::contracts::{learn, Conformance, Contract, ContractError, Dataset, LearnOptions};
 use crate::analysis::Perception;
+use crate::contracts::{learn, Conformance, Contract, ContractError, Dataset, LearnOptions};
 
 /// One contract of the study.
 #[derive(Clone, Debug, Serialize, Deserialize)]

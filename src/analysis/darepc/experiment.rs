@@ -10,10 +10,10 @@ use serde::{Deserialize, Serialize};
 
 use super::{DarepcResult, EnvGrid, Partition};
 use crate::analysis::verify::points_in_tubes;
+use crate::analysis::Perception;
 use crate::contracts::Contract;
 use crate::geom::{mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, Run, Scenario};
-use crate::analysis::Perception;
 
 /// How many validation runs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -41,13 +41,13 @@ use super::falsify::{falsify_in, FalsifyOptions};
 use super::fresh::{validate_fresh, FreshReport, FreshRuns};
 use super::verify::{dryvr_guarantee, has_set_valued_sensor, path_id, widest, Partition};
 use super::{Counterexample, Verdict, VerifyOptions};
+use crate::analysis::Perception;
 use crate::contracts::ContractSensor;
 use crate::contracts::{learn, Conformance, Contract, ContractError, Dataset};
 use crate::expr::Truth;
 use crate::geom::{mix, BoxN};
 use crate::hybrid::{reach_tree, ReachTree, Scenario};
 use crate::reach::{DryvrOptions, Guarantee, ReachError};
-use crate::analysis::Perception;
 
 /// Settings of DaRePC (the scenario's `darepc` section).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
