@@ -6,9 +6,9 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use rayon::prelude::*;
 use versa::contracts::Observer;
-use versa::sensors::camera::keypoint::{crop, crop_origin, locator_input};
-use versa::sensors::camera::network::{Engine, KeypointNets};
-use versa::sensors::camera::{
+use versa::perception::camera::keypoint::{crop, crop_origin, locator_input};
+use versa::perception::camera::network::{Engine, KeypointNets};
+use versa::perception::camera::{
     camera_pose, noise_seed, Lighting, PinholeCamera, Renderer, RunwayCamera, Scene,
 };
 

@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use versa::agents::Course;
-use versa::sensors::lab::{
+use versa::perception::lab::{
     default_model, image_seed, FilterOptions, LabLighting, LabScene, Motion, ParticleFilter,
 };
 

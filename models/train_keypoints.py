@@ -150,7 +150,7 @@ def adam(loss_fn, params, batches, epochs, lr, log, tag):
 
 def decode(logits, stride):
     """Arg-max refined by the soft-arg-max over a 5 x 5 window, as Versa decodes
-    (src/sensors/camera/keypoint.rs). Returns (N, K, 2) positions in input px
+    (src/perception/camera/keypoint.rs). Returns (N, K, 2) positions in input px
     and (N, K) confidences."""
     n, k, h, w = logits.shape
     flat = logits.reshape(n, k, -1)

@@ -16,6 +16,7 @@ pub mod contracts;
 pub mod expr;
 pub mod geom;
 pub mod hybrid;
+pub mod perception;
 pub mod plot;
 pub mod prelude;
 pub mod reach;

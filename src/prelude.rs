@@ -8,7 +8,7 @@
 //! with your registry), is the surface programs are meant to use; the
 //! examples and docs/guide.md use nothing else. The engine's modules
 //! (`reach::closed_loop`, `reach::dryvr`, `hybrid`'s trees,
-//! `sensors::camera`, `analysis::darepc`, …) are public for those who need
+//! `perception::camera`, `analysis::darepc`, …) are public for those who need
 //! them, but they are internals and change as the engine does.
 //!
 //! The `rand` trait is imported anonymously, so the [`Rng`] a

@@ -3,8 +3,8 @@
 //! the environment box.
 
 use versa::contracts::Observer;
-use versa::sensors::camera::network::{Engine, KeypointNets};
-use versa::sensors::camera::{RunwayCamera, RunwayCameraOptions};
+use versa::perception::camera::network::{Engine, KeypointNets};
+use versa::perception::camera::{RunwayCamera, RunwayCameraOptions};
 
 fn camera() -> RunwayCamera {
     let nets = KeypointNets::load(Engine::Tract, None).expect("the committed networks load");

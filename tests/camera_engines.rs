@@ -3,14 +3,14 @@
 //! the same heatmaps on rendered views, so the observer does not depend on
 //! the engine.
 
-use versa::sensors::camera::network::{Engine, KeypointNets};
+use versa::perception::camera::network::{Engine, KeypointNets};
 #[cfg(any(feature = "onnxruntime", feature = "opencv"))]
-use versa::sensors::camera::RunwayCamera;
+use versa::perception::camera::RunwayCamera;
 
 /// Rendered inputs of both networks at a few states and environments.
 #[cfg(feature = "onnxruntime")]
 fn inputs() -> Vec<(Vec<f32>, Vec<f32>)> {
-    use versa::sensors::camera::keypoint::{crop, crop_origin, locator_input};
+    use versa::perception::camera::keypoint::{crop, crop_origin, locator_input};
     let nets = KeypointNets::load(Engine::Tract, None).unwrap();
     let cam = RunwayCamera::with_defaults(nets);
     [
@@ -91,9 +91,9 @@ fn the_observer_gives_the_same_pose_on_either_engine() {
 #[cfg(feature = "opencv")]
 #[test]
 fn opencv_and_the_own_pnp_agree_on_detected_keypoints() {
-    use versa::sensors::camera::opencv_pnp::solve_pnp_ransac_opencv;
-    use versa::sensors::camera::pnp::{solve_pnp_ransac, PnpOptions};
-    use versa::sensors::camera::{intrinsics, keypoints, PinholeCamera};
+    use versa::perception::camera::opencv_pnp::solve_pnp_ransac_opencv;
+    use versa::perception::camera::pnp::{solve_pnp_ransac, PnpOptions};
+    use versa::perception::camera::{intrinsics, keypoints, PinholeCamera};
     let nets = KeypointNets::load(Engine::Tract, None).unwrap();
     let cam = RunwayCamera::with_defaults(nets);
     let k = intrinsics(&PinholeCamera::default());

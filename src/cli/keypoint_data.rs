@@ -7,9 +7,9 @@ use std::path::Path;
 use anyhow::{bail, Context, Result};
 use serde_json::json;
 
-use crate::sensors::camera::dataset::{generate, Distribution};
-use crate::sensors::camera::keypoint::{CROP, KEYPOINTS, LOCATOR_H, LOCATOR_W};
-use crate::sensors::camera::keypoints;
+use crate::perception::camera::dataset::{generate, Distribution};
+use crate::perception::camera::keypoint::{CROP, KEYPOINTS, LOCATOR_H, LOCATOR_W};
+use crate::perception::camera::keypoints;
 
 use super::progress;
 

@@ -6,13 +6,13 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use tiny_skia::{Color, Paint, PathBuilder, Stroke, Transform};
 
-use crate::scenario::Registry;
-use crate::sensors::camera::keypoint::CROP;
-use crate::sensors::camera::network::{Engine, KeypointNets};
-use crate::sensors::camera::{
+use crate::perception::camera::keypoint::CROP;
+use crate::perception::camera::network::{Engine, KeypointNets};
+use crate::perception::camera::{
     camera_pose, keypoints, montage, noise_seed, Detection, Lighting, PinholeCamera, Renderer,
     RunwayCamera, Scene,
 };
+use crate::scenario::Registry;
 
 use super::args::numbers;
 use super::load;

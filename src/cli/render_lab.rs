@@ -4,11 +4,11 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 
-use crate::scenario::Loaded;
-use crate::sensors::lab::{
+use crate::perception::lab::{
     drone_camera, drone_pose, image_seed, LabLighting, LabRenderer, LabScene,
 };
-use crate::sensors::render::montage;
+use crate::perception::render::montage;
+use crate::scenario::Loaded;
 
 use super::args::numbers;
 

@@ -6,7 +6,7 @@ use super::registry::ObserverContext;
 use super::ScenarioError;
 use crate::agents::Course;
 use crate::contracts::Observer;
-use crate::sensors::lab::{default_model, FilterOptions, LabCamera, LabScene};
+use crate::perception::lab::{default_model, FilterOptions, LabCamera, LabScene};
 
 /// Build the lab camera from its `params`: `particles`, `temperature`,
 /// `motion_noise` and `prior` (each `[x, y, z, psi]` standard deviations).

@@ -8,8 +8,8 @@ use serde_json::Value;
 use super::registry::ObserverContext;
 use super::ScenarioError;
 use crate::contracts::Observer;
-use crate::sensors::camera::network::{Engine, KeypointNets};
-use crate::sensors::camera::{RunwayCamera, RunwayCameraOptions, ESTIMATED};
+use crate::perception::camera::network::{Engine, KeypointNets};
+use crate::perception::camera::{RunwayCamera, RunwayCameraOptions, ESTIMATED};
 
 /// Build the runway camera from its `params`: `engine` (`tract` or
 /// `onnxruntime`), `models` (a directory with the two ONNX files; default the

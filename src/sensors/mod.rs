@@ -6,13 +6,10 @@
 //! every state in a box). A sensor without set semantics (a real perception
 //! pipeline) says so with [`SensorError::NoSetSemantics`], never a guess.
 
-pub mod camera;
 mod ideal;
-pub mod lab;
 mod noisy;
 mod pending;
 mod recorder;
-pub mod render;
 mod scripted;
 
 pub use ideal::Ideal;

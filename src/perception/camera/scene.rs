@@ -10,7 +10,7 @@
 
 use nalgebra::Point3;
 
-use crate::sensors::render::{Material, Polygon};
+use crate::perception::render::{Material, Polygon};
 
 /// Asphalt.
 pub const ASPHALT: Material = Material {

@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use super::scene::LabScene;
 use super::view::{drone_camera, drone_pose, shrink, LabLighting, LabRenderer};
 use crate::geom::{gaussian, Rng};
-use crate::sensors::render::{noise_seed, PinholeCamera};
+use crate::perception::render::{noise_seed, PinholeCamera};
 
 /// A particle: ⟨x, y, z, ψ⟩.
 pub type Pose = [f64; 4];

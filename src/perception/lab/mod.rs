@@ -1,7 +1,7 @@
 //! The DroneRace perception: the lab rendered through the drone's forward
 //! camera under fog and ambient light, and the vision-based particle filter
 //! that estimates ⟨x, y, z, ψ⟩ from it. The renderer is the one the AutoLand
-//! camera uses ([`crate::sensors::render`]); only the scene and its lights
+//! camera uses ([`crate::perception::render`]); only the scene and its lights
 //! are the lab's.
 
 mod filter;

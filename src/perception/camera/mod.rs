@@ -18,7 +18,7 @@ pub mod pnp;
 mod render;
 mod scene;
 
-pub use crate::sensors::render::{
+pub use crate::perception::render::{
     montage, noise_seed, CameraPose, Material, PinholeCamera, Polygon,
 };
 pub use observer::{Detection, RunwayCamera, RunwayCameraOptions, ESTIMATED};

@@ -5,7 +5,9 @@ use nalgebra::{Point3, Vector3};
 use tiny_skia::Pixmap;
 
 use super::scene::LabScene;
-use crate::sensors::render::{self, add_noise, CameraPose, Fog, Lights, Material, PinholeCamera};
+use crate::perception::render::{
+    self, add_noise, CameraPose, Fog, Lights, Material, PinholeCamera,
+};
 
 /// The DroneRace environment: fog and ambient light.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -7,7 +7,7 @@ use nalgebra::{Point3, Vector3};
 
 use crate::agents::Course;
 use crate::geom::{mix, Obstacle};
-use crate::sensors::render::{Material, Polygon};
+use crate::perception::render::{Material, Polygon};
 
 /// The floor's height (m).
 pub const FLOOR: f64 = -1.6;

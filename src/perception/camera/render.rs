@@ -1,7 +1,7 @@
-//! Rendering the runway scene with the shared renderer ([`crate::sensors::render`]):
+//! Rendering the runway scene with the shared renderer ([`crate::perception::render`]):
 //! every ground polygon is clipped at the camera's near plane, projected and
 //! filled (or, when it is at most a pixel across, splatted:
-//! [`crate::sensors::render::Raster`]); its colour comes from a physically
+//! [`crate::perception::render::Raster`]); its colour comes from a physically
 //! motivated lighting model evaluated at its centre. The whole image, a
 //! window of it ([`Renderer::render_window`]) or the view at a fraction of
 //! the resolution ([`Renderer::render_scaled`]) are rendered the same way.
@@ -34,7 +34,7 @@ use tiny_skia::{
 
 use super::scene::Scene;
 use crate::geom::mix;
-use crate::sensors::render::{
+use crate::perception::render::{
     self, add_noise_at, colour, CameraPose, Fog, Lights, Material, PinholeCamera, Polygon,
 };
 

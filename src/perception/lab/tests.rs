@@ -157,7 +157,7 @@ fn the_first_gate_is_in_view_at_the_start_and_fog_and_darkness_act() {
         let fog = e
             .fog()
             .colour
-            .map(|c| crate::sensors::render::encode(c) as f64 / 255.0);
+            .map(|c| crate::perception::render::encode(c) as f64 / 255.0);
         let to_fog = img
             .chunks(3)
             .map(|p| (0..3).map(|c| (p[c] as f64 - fog[c]).abs()).sum::<f64>())
