@@ -5,8 +5,9 @@ use std::f64::consts::PI;
 
 use crate::geom::Interval;
 
-use super::ast::{BinOp, Expr, Func, Node, NodeKind, VarRef};
+use super::ast::{BinOp, Func, Node, NodeKind, VarRef};
 use super::eval::eval_num;
+use super::parsed::Expr;
 use super::ExprError;
 
 /// What a variable resolves to.

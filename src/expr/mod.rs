@@ -55,6 +55,7 @@ mod bind;
 mod contract;
 mod eval;
 mod lexer;
+mod parsed;
 mod parser;
 mod scalar;
 
@@ -64,8 +65,9 @@ mod proptests;
 mod tests;
 
 pub use crate::geom::Truth;
-pub use ast::{Expr, VarRef};
+pub use ast::VarRef;
 pub use bind::{Binding, Bound, ExprType};
+pub use parsed::Expr;
 pub use scalar::Scalar;
 
 /// Whether an expression reads the time `t` (a bare `t`; `agent.t` is a state).

@@ -7,11 +7,13 @@ use std::sync::Arc;
 use serde_json::Value;
 
 use super::budget::{self, at_most, MAX_REFINEMENTS};
+use super::params::Params;
 use super::perception::{perception, perception_sensor, Learned, Perception};
-use super::registry::{Params, Registry};
+use super::registry::Registry;
 use super::spec::{
     AgentFile, IntegratorFile, OneOrMany, RequirementFile, ScenarioFile, SensorFile, VerifyFile,
 };
+use super::values::{interval_of, state_box};
 use crate::agents::{
     Agent, ExprAgent, ExprAgentSpec, ExprControlSpec, ExprModeSpec, ExprTransitionSpec,
 };
@@ -19,7 +21,7 @@ use crate::analysis::{DarepcOptions, FalsifyOptions, SimulateOptions, VerifyOpti
 use crate::contracts::ContractError;
 use crate::contracts::ContractSensor;
 use crate::expr::{Bound, Expr};
-use crate::geom::{BoxN, Interval};
+use crate::geom::BoxN;
 use crate::hybrid::{AgentSpec, Layout, Scenario, ScenarioError};
 use crate::reach::{Bloat, Integrator, Requirement, RequirementItem, TimedBox};
 use crate::report::PlotHint;
@@ -403,81 +405,8 @@ fn expr_agent(a: &AgentFile, i: usize) -> Result<ExprAgent, ScenarioError> {
     }
 }
 
-pub(crate) fn interval_of(v: &Value, field: &str) -> Result<Interval, ScenarioError> {
-    let pair = match v {
-        Value::Number(n) => {
-            let x = n.as_f64().unwrap_or(f64::NAN);
-            (x, x)
-        }
-        Value::Array(a) if a.len() > 8 => {
-            return Err(bad(
-                field,
-                format!(
-                    "must be a number or [lo, hi], got a list of {} values",
-                    a.len()
-                ),
-            ))
-        }
-        Value::Array(a) if a.len() == 2 => match (a[0].as_f64(), a[1].as_f64()) {
-            (Some(l), Some(h)) => (l, h),
-            _ => {
-                return Err(bad(
-                    field,
-                    format!("must be [lo, hi] with two numbers, got {}", super::echo(v)),
-                ))
-            }
-        },
-        _ => {
-            return Err(bad(
-                field,
-                format!("must be a number or [lo, hi], got {}", super::echo(v)),
-            ))
-        }
-    };
-    if !(pair.0.is_finite() && pair.1.is_finite()) {
-        return Err(bad(field, "bounds must be finite numbers"));
-    }
-    let iv = Interval::new(pair.0, pair.1).map_err(|e| bad(field, e.to_string()))?;
-    if !iv.is_bounded() {
-        return Err(bad(
-            field,
-            crate::geom::GeomError::Unbounded {
-                lo: iv.lo,
-                hi: iv.hi,
-            }
-            .to_string(),
-        ));
-    }
-    Ok(iv)
-}
-
 fn init_box(a: &AgentFile, i: usize, states: &[String]) -> Result<BoxN, ScenarioError> {
     state_box(&a.init, states, &format!("agents[{i}].init"))
-}
-
-/// A box over every state from `state: [lo, hi]` or `state: value`; errors name `field.state`.
-pub(crate) fn state_box(
-    map: &serde_json::Map<String, Value>,
-    states: &[String],
-    field: &str,
-) -> Result<BoxN, ScenarioError> {
-    if let Some(k) = map.keys().find(|k| !states.contains(k)) {
-        return Err(bad(
-            format!("{field}.{k}"),
-            format!("unknown state (states: {})", states.join(", ")),
-        ));
-    }
-    let mut ivs = Vec::with_capacity(states.len());
-    for s in states {
-        let v = map.get(s).ok_or_else(|| {
-            bad(
-                field,
-                format!("missing state '{s}' (every state needs a value or [lo, hi])"),
-            )
-        })?;
-        ivs.push(interval_of(v, &format!("{field}.{s}"))?);
-    }
-    BoxN::new(states.to_vec(), ivs).map_err(|e| bad(field, e.to_string()))
 }
 
 fn sensor(

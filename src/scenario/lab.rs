@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use super::registry::ObserverContext;
+use super::params::ObserverContext;
 use super::ScenarioError;
 use crate::agents::Course;
 use crate::contracts::Observer;

@@ -7,14 +7,17 @@
 pub mod budget;
 mod build;
 mod lab;
+mod params;
 mod perception;
 mod registry;
 mod runway;
 pub mod spec;
+mod values;
 
 pub use build::{method, Loaded};
+pub use params::{AgentFactory, ObserverContext, ObserverFactory, Params};
 pub use perception::{ContractSetup, Learned, Perception};
-pub use registry::{AgentFactory, ObserverContext, ObserverFactory, Params, Registry};
+pub use registry::Registry;
 
 use std::path::Path;
 

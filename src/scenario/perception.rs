@@ -8,9 +8,10 @@ use std::sync::Arc;
 use indexmap::IndexMap;
 use serde_json::Value;
 
-use super::build::{interval_of, state_box};
-use super::registry::{ObserverContext, Params, Registry};
+use super::params::{ObserverContext, Params};
+use super::registry::Registry;
 use super::spec::{AgentFile, ContractFile, EnvironmentFile, ScenarioFile, SensorFile};
+use super::values::{interval_of, state_box};
 use super::ScenarioError;
 pub use crate::analysis::perception::{ContractSetup, Learned, Perception};
 use crate::contracts::{

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use serde_json::Value;
 
-use super::registry::ObserverContext;
+use super::params::ObserverContext;
 use super::ScenarioError;
 use crate::contracts::Observer;
 use crate::perception::camera::network::{Engine, KeypointNets};

@@ -8,6 +8,7 @@
 
 pub mod dataset;
 pub mod keypoint;
+mod net;
 pub mod network;
 mod observer;
 #[cfg(feature = "opencv")]

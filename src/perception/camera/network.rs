@@ -8,16 +8,12 @@ use std::sync::Arc;
 use tract_onnx::prelude::*;
 
 use super::keypoint::{CROP, DETECTOR_STRIDE, KEYPOINTS, LOCATOR_H, LOCATOR_STRIDE, LOCATOR_W};
+pub use super::net::{Net, NetError};
 
 /// The committed locator network (models/runway-locator.onnx).
 pub const LOCATOR_ONNX: &[u8] = include_bytes!("../../../models/runway-locator.onnx");
 /// The committed keypoint detector (models/runway-keypoints.onnx).
 pub const DETECTOR_ONNX: &[u8] = include_bytes!("../../../models/runway-keypoints.onnx");
-
-/// Why a network could not be loaded or run.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{0}")]
-pub struct NetError(pub String);
 
 /// The engine that runs the networks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -47,13 +43,6 @@ impl fmt::Display for Engine {
             Engine::OnnxRuntime => "onnxruntime",
         })
     }
-}
-
-/// One network with a fixed input shape `[1, c, h, w]`: maps an input tensor
-/// (row-major, f32) to its output tensor.
-pub trait Net: Send + Sync {
-    /// Run on one input of the network's input shape.
-    fn run(&self, input: &[f32]) -> Result<Vec<f32>, NetError>;
 }
 
 /// Where a network comes from: the committed model or a file.

@@ -7,7 +7,7 @@ use ort::environment::Environment;
 use ort::session::Session;
 use ort::value::TensorRef;
 
-use super::network::{Net, NetError};
+use super::net::{Net, NetError};
 
 /// The network's input and output names.
 const INPUT: &str = "image";
