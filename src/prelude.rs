@@ -36,7 +36,7 @@ pub use crate::analysis::{
     AgentErrors, Counterexample, FalsifyOptions, FalsifyResult, FreshRuns, Partition,
     SimulateOptions, SimulateResult, Verdict, VerifyOptions, VerifyResult,
 };
-pub use crate::contracts::{Observer, ObserverRun};
+pub use crate::contracts::{ContractSensor, Observer, ObserverRun, ObserverSensor};
 pub use crate::expr::Expr;
 pub use crate::geom::{rng_for, BoxN, Interval, Rng};
 pub use crate::hybrid::{
