@@ -31,12 +31,15 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::confirm::{confirm, Confirmation};
-use super::{Counterexample, Verdict};
+use super::verdict::Verdict;
 use crate::geom::{halton, mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, Run, Scenario};
 use crate::reach::adversary::sign_patterns;
 use crate::reach::Guarantee;
 use crate::sensors::{scriptable_dims, ErrorScript, Scripted};
+
+pub use super::counterexample::AgentErrors;
+use super::counterexample::Counterexample;
 
 /// Settings of `falsify`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -92,16 +95,6 @@ impl FalsifyOptions {
         }
         Ok(())
     }
-}
-
-/// One agent's observation errors in a run: the script its sensor followed.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AgentErrors {
-    /// Agent id.
-    pub agent: String,
-    /// The script.
-    pub script: ErrorScript,
 }
 
 /// `scn` with each listed agent's sensor following its script (see
@@ -312,58 +305,142 @@ pub fn falsify_in(
     seed: u64,
 ) -> FalsifyResult {
     let start = Instant::now();
-    let space = Space::new(scn, init.to_vec(), opts);
-    let d = space.dim();
-    let mut evaluated: Vec<(Vec<f64>, Run)> = Vec::new();
-    let eval = |us: &[Vec<f64>], offset: usize| -> Vec<(Vec<f64>, Run)> {
-        us.par_iter()
+    let mut search = Search {
+        scn,
+        space: Space::new(scn, init.to_vec(), opts),
+        opts,
+        seed,
+        evaluated: Vec::new(),
+    };
+    // Designed errors, then the Halton start (the centre first).
+    let n_designed = search.designed();
+    let n0 = search.halton_start();
+    let mut history = vec![best(&search.evaluated)];
+    // Cross-entropy generations.
+    let mut rng = rng_for(seed, 0xFA15);
+    while !search.done() && search.space.dim() > 0 {
+        search.generation(&mut rng);
+        history.push(best(&search.evaluated));
+    }
+    let best_run = search.best_run();
+    let (confirmed, rejected) = search.confirm_most_violating();
+    let perception = if search.space.errors.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " over the initial set and piecewise-constant observation errors ({} blocks) inside the sensors' sets, {n_designed} designed error sequences first,",
+            search.space.blocks
+        )
+    };
+    let simulations = search.evaluated.len();
+    let (verdict, guarantee, counterexample) =
+        conclusion(confirmed, simulations, &best_run, &rejected);
+    FalsifyResult {
+        verdict,
+        guarantee,
+        simulations,
+        best_robustness: best_run.robustness,
+        best_run,
+        counterexample,
+        rejected,
+        history,
+        wall_time_s: start.elapsed().as_secs_f64(),
+        method: format!(
+            "search{perception} {n0} Halton points, then cross-entropy generations of {}",
+            opts.population
+        ),
+    }
+}
+
+/// The state of one search: the space and every point simulated so far
+/// (in the unit cube) with its run.
+struct Search<'a> {
+    scn: &'a Scenario,
+    space: Space,
+    opts: &'a FalsifyOptions,
+    seed: u64,
+    evaluated: Vec<(Vec<f64>, Run)>,
+}
+
+/// A confirmed violating run, the errors it followed and what it rests on.
+type ConfirmedRun = (Run, Vec<AgentErrors>, String);
+
+impl Search<'_> {
+    /// Simulate the points `us` (in parallel; point `i` seeded by `offset + i`) and keep them.
+    fn eval(&mut self, us: &[Vec<f64>]) {
+        let offset = self.evaluated.len();
+        let (scn, space, seed) = (self.scn, &self.space, self.seed);
+        let runs: Vec<(Vec<f64>, Run)> = us
+            .par_iter()
             .enumerate()
             .map(|(i, u)| {
                 let s = scripted_scenario(scn, &space.scripts(scn, u));
                 let run = simulate_run(&s, &space.point(u), mix(seed, (offset + i) as u64));
                 (u.clone(), run)
             })
-            .collect()
-    };
-    let done = |e: &[(Vec<f64>, Run)]| {
-        e.len() >= opts.budget || (opts.stop_on_violation && e.iter().any(|(_, r)| is_violation(r)))
-    };
-    // Designed errors, then the Halton start (the centre first).
-    let mut designed = space.designed(seed);
-    designed.truncate(opts.budget);
-    let n_designed = designed.len();
-    if !designed.is_empty() {
-        evaluated.extend(eval(&designed, 0));
-    }
-    let rest = opts.budget - evaluated.len();
-    let n0 = ((rest as f64 * opts.initial_fraction).round() as usize).min(rest);
-    let n0 = if evaluated.is_empty() { n0.max(1) } else { n0 };
-    if !done(&evaluated) && n0 > 0 {
-        let starts: Vec<Vec<f64>> = (0..n0)
-            .map(|i| {
-                if i == 0 {
-                    vec![0.5; d]
-                } else {
-                    halton(i as u64, d)
-                }
-            })
             .collect();
-        let offset = evaluated.len();
-        evaluated.extend(eval(&starts, offset));
+        self.evaluated.extend(runs);
     }
-    let mut history = vec![best(&evaluated)];
-    // Cross-entropy generations.
-    let mut rng = rng_for(seed, 0xFA15);
-    while !done(&evaluated) && d > 0 {
-        let mut order: Vec<usize> = (0..evaluated.len()).collect();
-        order.sort_by(|&a, &b| {
-            evaluated[a]
-                .1
-                .robustness
-                .total_cmp(&evaluated[b].1.robustness)
-        });
-        let n_elite = (evaluated.len() / 5).clamp(2, 20).min(evaluated.len());
-        let elite: Vec<&Vec<f64>> = order[..n_elite].iter().map(|&i| &evaluated[i].0).collect();
+
+    /// Whether the budget is spent (or a violation found, when that stops the search).
+    fn done(&self) -> bool {
+        let e = &self.evaluated;
+        e.len() >= self.opts.budget
+            || (self.opts.stop_on_violation && e.iter().any(|(_, r)| is_violation(r)))
+    }
+
+    /// Simulate the designed error sequences (within the budget); their number.
+    fn designed(&mut self) -> usize {
+        let mut designed = self.space.designed(self.seed);
+        designed.truncate(self.opts.budget);
+        if !designed.is_empty() {
+            self.eval(&designed);
+        }
+        designed.len()
+    }
+
+    /// Simulate the Halton start (the centre first) on its share of the
+    /// budget left (at least one point when nothing was simulated yet); its size.
+    fn halton_start(&mut self) -> usize {
+        let rest = self.opts.budget - self.evaluated.len();
+        let n0 = ((rest as f64 * self.opts.initial_fraction).round() as usize).min(rest);
+        let n0 = if self.evaluated.is_empty() {
+            n0.max(1)
+        } else {
+            n0
+        };
+        if !self.done() && n0 > 0 {
+            let d = self.space.dim();
+            let starts: Vec<Vec<f64>> = (0..n0)
+                .map(|i| {
+                    if i == 0 {
+                        vec![0.5; d]
+                    } else {
+                        halton(i as u64, d)
+                    }
+                })
+                .collect();
+            self.eval(&starts);
+        }
+        n0
+    }
+
+    /// The indices of the points simulated, by increasing robustness.
+    fn by_robustness(&self) -> Vec<usize> {
+        let e = &self.evaluated;
+        let mut order: Vec<usize> = (0..e.len()).collect();
+        order.sort_by(|&a, &b| e[a].1.robustness.total_cmp(&e[b].1.robustness));
+        order
+    }
+
+    /// One cross-entropy generation: points drawn from a clipped normal
+    /// around the elite (the best fifth, 2 to 20 points), simulated.
+    fn generation(&mut self, rng: &mut crate::geom::Rng) {
+        let d = self.space.dim();
+        let order = self.by_robustness();
+        let e = &self.evaluated;
+        let n_elite = (e.len() / 5).clamp(2, 20).min(e.len());
+        let elite: Vec<&Vec<f64>> = order[..n_elite].iter().map(|&i| &e[i].0).collect();
         let mean: Vec<f64> = (0..d)
             .map(|j| elite.iter().map(|u| u[j]).sum::<f64>() / n_elite as f64)
             .collect();
@@ -374,52 +451,58 @@ pub fn falsify_in(
                 v.sqrt().max(0.02)
             })
             .collect();
-        let n = opts.population.min(opts.budget - evaluated.len());
+        let n = self.opts.population.min(self.opts.budget - e.len());
         let pop: Vec<Vec<f64>> = (0..n)
             .map(|_| {
                 (0..d)
-                    .map(|j| (mean[j] + sd[j] * normal(&mut rng)).clamp(0.0, 1.0))
+                    .map(|j| (mean[j] + sd[j] * normal(rng)).clamp(0.0, 1.0))
                     .collect()
             })
             .collect();
-        let offset = evaluated.len();
-        evaluated.extend(eval(&pop, offset));
-        history.push(best(&evaluated));
+        self.eval(&pop);
     }
-    let best_i = (0..evaluated.len())
-        .min_by(|&a, &b| {
-            evaluated[a]
-                .1
-                .robustness
-                .total_cmp(&evaluated[b].1.robustness)
-        })
-        .expect("at least one simulation");
-    let best_run = evaluated[best_i].1.clone();
-    // Confirm the most violating runs, a few at most.
-    let mut violating: Vec<&(Vec<f64>, Run)> =
-        evaluated.iter().filter(|(_, r)| is_violation(r)).collect();
-    violating.sort_by(|a, b| a.1.robustness.total_cmp(&b.1.robustness));
-    let mut rejected = Vec::new();
-    let mut confirmed = None;
-    for (u, run) in violating.into_iter().take(CONFIRM_TRIES) {
-        let errors = space.scripts(scn, u);
-        match confirm(&scripted_scenario(scn, &errors), run) {
-            Confirmation::Confirmed { run, basis } => {
-                confirmed = Some((run, errors, basis));
-                break;
+
+    /// The run of smallest robustness (the first of equals).
+    fn best_run(&self) -> Run {
+        let e = &self.evaluated;
+        let best_i = (0..e.len())
+            .min_by(|&a, &b| e[a].1.robustness.total_cmp(&e[b].1.robustness))
+            .expect("at least one simulation");
+        e[best_i].1.clone()
+    }
+
+    /// Confirm the most violating runs, a few at most: the first confirmed,
+    /// and why the others before it were rejected.
+    fn confirm_most_violating(&self) -> (Option<ConfirmedRun>, Vec<String>) {
+        let mut violating: Vec<&(Vec<f64>, Run)> = self
+            .evaluated
+            .iter()
+            .filter(|(_, r)| is_violation(r))
+            .collect();
+        violating.sort_by(|a, b| a.1.robustness.total_cmp(&b.1.robustness));
+        let mut rejected = Vec::new();
+        for (u, run) in violating.into_iter().take(CONFIRM_TRIES) {
+            let errors = self.space.scripts(self.scn, u);
+            match confirm(&scripted_scenario(self.scn, &errors), run) {
+                Confirmation::Confirmed { run, basis } => {
+                    return (Some((run, errors, basis)), rejected);
+                }
+                Confirmation::Rejected { reason } => rejected.push(reason),
             }
-            Confirmation::Rejected { reason } => rejected.push(reason),
         }
+        (None, rejected)
     }
-    let perception = if space.errors.is_empty() {
-        String::new()
-    } else {
-        format!(
-            " over the initial set and piecewise-constant observation errors ({} blocks) inside the sensors' sets, {n_designed} designed error sequences first,",
-            space.blocks
-        )
-    };
-    let (verdict, guarantee, counterexample) = match confirmed {
+}
+
+/// The verdict, guarantee and counterexample of a search of `simulations`
+/// runs, from its confirmed run (if any), best run and rejected violations.
+fn conclusion(
+    confirmed: Option<ConfirmedRun>,
+    simulations: usize,
+    best_run: &Run,
+    rejected: &[String],
+) -> (Verdict, Guarantee, Option<Counterexample>) {
+    match confirmed {
         Some((run, errors, basis)) => (
             Verdict::Unsafe,
             Guarantee::Sound {
@@ -440,7 +523,7 @@ pub fn falsify_in(
             Guarantee::None {
                 reason: format!(
                     "no confirmed violation in {} simulations (best robustness {:.4}){}; falsification proves nothing",
-                    evaluated.len(),
+                    simulations,
                     best_run.robustness,
                     if rejected.is_empty() {
                         String::new()
@@ -450,21 +533,6 @@ pub fn falsify_in(
                 ),
             },
             None,
-        ),
-    };
-    FalsifyResult {
-        verdict,
-        guarantee,
-        simulations: evaluated.len(),
-        best_robustness: best_run.robustness,
-        best_run,
-        counterexample,
-        rejected,
-        history,
-        wall_time_s: start.elapsed().as_secs_f64(),
-        method: format!(
-            "search{perception} {n0} Halton points, then cross-entropy generations of {}",
-            opts.population
         ),
     }
 }

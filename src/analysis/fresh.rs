@@ -16,8 +16,8 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::partition::{GridPoint, Partition};
 use super::simulate::random_run;
-use super::verify::Partition;
 use crate::hybrid::{ReachTree, Run, Scenario};
 
 /// Settings of the fresh-run validation.
@@ -158,18 +158,9 @@ pub fn validate_fresh(
 pub fn first_escape(trees: &[&ReachTree], run: &Run, dt: f64) -> Option<(String, f64, String)> {
     for (a, tr) in run.traces.iter().enumerate() {
         for (p, mode) in tr.points.iter().zip(&tr.modes) {
-            let k = (p[0] / dt).round() as usize;
-            let x = &p[1..];
-            let tol = 1e-9 * (1.0 + x.iter().fold(0.0f64, |m, v| m.max(v.abs())));
-            let inside = x.iter().all(|v| v.is_finite())
-                && trees.iter().any(|t| {
-                    t.nodes.iter().any(|n| {
-                        let na = &n.agents[a];
-                        let lag = (n.lag / dt).round() as usize;
-                        na.mode == *mode
-                            && (k.saturating_sub(lag)..=k).any(|j| na.boxes.contains_at(j, x, tol))
-                    })
-                });
+            let g = GridPoint::new(p, dt);
+            let inside = g.x().iter().all(|v| v.is_finite())
+                && trees.iter().any(|t| g.in_tree(t, a, mode, dt));
             if !inside {
                 return Some((tr.agent.clone(), p[0], mode.clone()));
             }

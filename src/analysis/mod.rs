@@ -2,11 +2,15 @@
 //! serialisable result.
 
 pub mod confirm;
+mod counterexample;
 pub mod darepc;
 pub mod falsify;
 pub mod fresh;
+mod partition;
 pub mod perception;
+mod recheck;
 pub mod simulate;
+mod verdict;
 pub mod verify;
 
 pub use confirm::{confirm, Confirmation};
@@ -17,30 +21,7 @@ pub use falsify::{
 pub use fresh::{validate_fresh, FreshReport, FreshRuns};
 pub use perception::{ContractSetup, Learned, Perception};
 pub use simulate::{simulate, SimulateOptions, SimulateResult};
+pub use verdict::Verdict;
 pub use verify::{
     points_in_tubes, verify, Counterexample, Partition, VerifyOptions, VerifyResult, VerifyStats,
 };
-
-use serde::{Deserialize, Serialize};
-
-/// The answer of an analysis.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Verdict {
-    /// The requirement holds (with the stated guarantee).
-    Safe,
-    /// A concrete run violates the requirement.
-    Unsafe,
-    /// Neither could be established.
-    Unknown,
-}
-
-impl std::fmt::Display for Verdict {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Verdict::Safe => "safe",
-            Verdict::Unsafe => "unsafe",
-            Verdict::Unknown => "unknown",
-        })
-    }
-}

@@ -4,7 +4,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::confirm::{confirm, Confirmation};
-use super::{Counterexample, Verdict};
+use super::counterexample::Counterexample;
+use super::verdict::Verdict;
 use crate::geom::{mix, rng_for};
 use crate::hybrid::{simulate_run, Run, Scenario};
 use crate::reach::Guarantee;

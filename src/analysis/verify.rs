@@ -15,15 +15,17 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::confirm::{confirm, Confirmation};
-use super::falsify::{falsify_in, AgentErrors, FalsifyOptions};
 use super::fresh::{validate_fresh, FreshReport, FreshRuns};
-use super::Verdict;
-use crate::expr::Truth;
+use super::partition::{bisect, partition_seed, widest};
+use super::recheck::{attack, attackable, recheck, Attack, Found, Recheck, Tubes};
+use super::verdict::Verdict;
 use crate::geom::{mix, rng_for, BoxN};
-use crate::hybrid::{reach_tree, simulate_run, ReachTree, Run, Scenario};
+use crate::hybrid::{simulate_run, NodeEnd, ReachTree, Run, Scenario};
 use crate::reach::dryvr::sample_plan;
 use crate::reach::{Bloat, DryvrOptions, Guarantee, ReachError};
-use crate::sensors::scriptable_dims;
+
+pub use super::counterexample::Counterexample;
+pub use super::partition::{points_in_tubes, Partition};
 
 /// Settings of `verify`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -65,45 +67,6 @@ impl VerifyOptions {
         self.dryvr.validate().map_err(|m| format!("dryvr.{m}"))?;
         self.fresh.validate().map_err(|m| format!("fresh.{m}"))
     }
-
-    /// The adversarial search run on a partition.
-    fn attack(&self) -> FalsifyOptions {
-        FalsifyOptions {
-            budget: self.attack_budget,
-            ..FalsifyOptions::default()
-        }
-    }
-}
-
-/// One leaf of the initial-set refinement.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Partition {
-    /// Path of bisections from the root (`""` for the root, then `0`/`1` per split).
-    pub path: String,
-    /// Number of bisections.
-    pub depth: usize,
-    /// Initial box per agent.
-    pub init: Vec<BoxN>,
-    /// Its verdict.
-    pub verdict: Verdict,
-    /// Why, in words.
-    pub reason: String,
-    /// Its reach tree (none when it was not explored).
-    pub tree: Option<ReachTree>,
-}
-
-/// A concrete violating run.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Counterexample {
-    /// The partition it came from.
-    pub partition: String,
-    /// The run (initial state, seed, traces, violation time).
-    pub run: Run,
-    /// The observation errors the run's set-valued sensors followed (empty:
-    /// each sensor's own point semantics); replay with
-    /// [`scripted_scenario`](super::falsify::scripted_scenario).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub errors: Vec<AgentErrors>,
 }
 
 /// Counts and timing.
@@ -151,41 +114,18 @@ struct Outcome {
     refinable: bool,
 }
 
-/// A confirmed violating run, the errors it followed and what it rests on.
-struct Found {
-    run: Run,
-    errors: Vec<AgentErrors>,
-    basis: String,
-}
-
-/// Whether some agent of `scn` has a sensor whose errors can be scripted over `init`.
-pub(crate) fn has_set_valued_sensor(scn: &Scenario, init: &[BoxN]) -> bool {
-    scn.agents.iter().zip(init).any(|(a, b)| {
-        a.agent.input_dim() > 0 && !scriptable_dims(a.sensor.as_ref(), b.intervals()).is_empty()
-    })
-}
-
-/// The adversarial search on a partition: its simulations, the confirmed
-/// run conforming to the sensors' sets that violates the requirement (if
-/// any), and the violations it rejected.
-fn attack(
-    scn: &Scenario,
-    init: &[BoxN],
-    opts: &VerifyOptions,
-    seed: u64,
-) -> (usize, Option<Found>, Vec<String>) {
-    let res = falsify_in(scn, init, &opts.attack(), mix(seed, 0xA77AC));
-    let found = res.counterexample.map(|c| {
-        let Guarantee::Sound { basis } = res.guarantee else {
-            unreachable!("a confirmed counterexample is sound")
-        };
-        Found {
-            run: c.run,
-            errors: c.errors,
-            basis,
+impl Outcome {
+    /// The partition is `unsafe` with the run `found` as evidence.
+    fn refuted(tree: ReachTree, found: Found, simulations: usize, reason: String) -> Outcome {
+        Outcome {
+            verdict: Verdict::Unsafe,
+            reason,
+            tree,
+            counterexample: Some(found),
+            simulations,
+            refinable: false,
         }
-    });
-    (res.simulations, found, res.rejected)
+    }
 }
 
 /// Initial states to try as counterexamples: the tubes' own sample points
@@ -210,122 +150,51 @@ fn candidates(init: &[BoxN], opts: &VerifyOptions, seed: u64) -> Vec<Vec<Vec<f64
     out
 }
 
+/// Analyse one partition: its tubes (and the adversarial search when they
+/// hold), else concrete simulations from it, then the adversarial search.
 fn analyse(
     scn: &Scenario,
     init: &[BoxN],
     opts: &VerifyOptions,
     seed: u64,
 ) -> Result<Outcome, ReachError> {
-    let tree = reach_tree(scn, init, &opts.dryvr, seed)?;
-    let mut simulations = tree.simulations;
-    let check = tree.check();
-    let attackable = opts.attack_budget > 0 && has_set_valued_sensor(scn, init);
-    let unsafe_outcome = |tree, found: Found, simulations, reason: String| Outcome {
-        verdict: Verdict::Unsafe,
-        reason,
+    let Recheck {
         tree,
-        counterexample: Some(found),
-        simulations,
-        refinable: false,
-    };
-    if check == Truth::True {
-        if attackable {
-            let (sims, found, _) = attack(scn, init, opts, seed);
-            simulations += sims;
-            if let Some(found) = found {
-                let reason = format!(
-                    "every tube box satisfies the requirement, but a run whose observations stay in the sensor's sets violates it at t = {} (the tubes miss it)",
-                    found.run.violation_time.unwrap_or(f64::NAN)
-                );
-                return Ok(unsafe_outcome(tree, found, simulations, reason));
-            }
-        }
-        return Ok(Outcome {
-            verdict: Verdict::Safe,
-            reason: if attackable {
-                format!(
-                    "every tube box satisfies the requirement; an adversarial search of {} runs (observation errors inside the sensors' sets) found no violation",
-                    opts.attack_budget
-                )
-            } else {
-                "every tube box satisfies the requirement".into()
-            },
-            tree,
-            counterexample: None,
-            simulations,
-            refinable: false,
-        });
+        tubes,
+        attack: first,
+    } = recheck(scn, init, &opts.dryvr, opts.attack_budget, seed, false)?;
+    if tubes == Tubes::Hold {
+        return Ok(held(tree, first, opts));
     }
+    let mut simulations = tree.simulations;
     // Look for a concrete violation: the tubes' sample points, then random ones.
     let starts = candidates(init, opts, seed);
     simulations += starts.len();
-    let runs: Vec<Run> = starts
-        .par_iter()
-        .enumerate()
-        .map(|(i, x0)| simulate_run(scn, x0, mix(seed, 0xC0FFEE + i as u64)))
-        .collect();
-    let mut violating: Vec<Run> = runs
-        .into_iter()
-        .filter(|r| !r.satisfied && r.diverged_at.is_none())
-        .collect();
-    violating.sort_by(|a, b| a.robustness.total_cmp(&b.robustness));
     let mut rejected: Vec<String> = Vec::new();
-    for run in violating.iter().take(3) {
-        match confirm(scn, run) {
-            Confirmation::Confirmed { run, basis } => {
-                let reason = format!(
-                    "a simulation from this partition violates the requirement at t = {}",
-                    run.violation_time.unwrap_or(f64::NAN)
-                );
-                let found = Found {
-                    run,
-                    errors: Vec::new(),
-                    basis,
-                };
-                return Ok(unsafe_outcome(tree, found, simulations, reason));
-            }
-            Confirmation::Rejected { reason } => rejected.push(reason),
-        }
+    if let Some(found) = simulated_violation(scn, &starts, seed, &mut rejected) {
+        let reason = format!(
+            "a simulation from this partition violates the requirement at t = {}",
+            found.run.violation_time.unwrap_or(f64::NAN)
+        );
+        return Ok(Outcome::refuted(tree, found, simulations, reason));
     }
-    if attackable {
-        let (sims, found, attack_rejected) = attack(scn, init, opts, seed);
+    if attackable(scn, init, opts.attack_budget) {
+        let Attack {
+            simulations: sims,
+            found,
+            rejected: attack_rejected,
+        } = attack(scn, init, opts.attack_budget, seed);
         simulations += sims;
         if let Some(found) = found {
             let reason = format!(
                 "a run from this partition whose observations stay in the sensor's sets violates the requirement at t = {}",
                 found.run.violation_time.unwrap_or(f64::NAN)
             );
-            return Ok(unsafe_outcome(tree, found, simulations, reason));
+            return Ok(Outcome::refuted(tree, found, simulations, reason));
         }
         rejected.extend(attack_rejected);
     }
-    let failed = tree.nodes.iter().find_map(|n| match &n.end {
-        crate::hybrid::NodeEnd::Failed { reason, .. } => Some(reason.clone()),
-        _ => None,
-    });
-    let diverged = tree.nodes.iter().find_map(|n| match n.end {
-        crate::hybrid::NodeEnd::Diverged { t } => Some(t),
-        _ => None,
-    });
-    let mut refinable = true;
-    let mut reason = if let Some(why) = &tree.incomplete {
-        format!("the reach tree is incomplete: {why}")
-    } else if let Some(why) = failed {
-        format!("the reach failed {why}")
-    } else if let Some(t) = diverged {
-        // The integrator gave up or the state blew up: a smaller initial box does not change that.
-        refinable = false;
-        format!(
-            "a sample simulation diverged at t = {t} (the integrator gave up or the state became non-finite); not refined: bisecting the initial set does not help an integration that fails"
-        )
-    } else if check == Truth::False {
-        format!(
-            "a tube box lies entirely outside the requirement, but none of {} simulations violated it",
-            starts.len()
-        )
-    } else {
-        "some tube boxes are partly outside the requirement".to_string()
-    };
+    let (mut reason, refinable) = unresolved_reason(&tree, tubes, starts.len());
     if let Some(first) = rejected.first() {
         reason.push_str(&format!(
             "; {} violating runs were not confirmed by a tighter integration: {first}",
@@ -340,6 +209,104 @@ fn analyse(
         simulations,
         refinable,
     })
+}
+
+/// The outcome of a partition whose tubes satisfy the requirement, after the
+/// adversarial search `attack` (none: the partition has no set-valued sensor).
+fn held(tree: ReachTree, attack: Option<Attack>, opts: &VerifyOptions) -> Outcome {
+    let mut simulations = tree.simulations;
+    let attacked = attack.is_some();
+    if let Some(a) = attack {
+        simulations += a.simulations;
+        if let Some(found) = a.found {
+            let reason = format!(
+                "every tube box satisfies the requirement, but a run whose observations stay in the sensor's sets violates it at t = {} (the tubes miss it)",
+                found.run.violation_time.unwrap_or(f64::NAN)
+            );
+            return Outcome::refuted(tree, found, simulations, reason);
+        }
+    }
+    Outcome {
+        verdict: Verdict::Safe,
+        reason: if attacked {
+            format!(
+                "every tube box satisfies the requirement; an adversarial search of {} runs (observation errors inside the sensors' sets) found no violation",
+                opts.attack_budget
+            )
+        } else {
+            "every tube box satisfies the requirement".into()
+        },
+        tree,
+        counterexample: None,
+        simulations,
+        refinable: false,
+    }
+}
+
+/// Simulate from each of `starts` and confirm the most violating runs (three
+/// at most): the first confirmed, with the reasons of those rejected pushed
+/// to `rejected`.
+fn simulated_violation(
+    scn: &Scenario,
+    starts: &[Vec<Vec<f64>>],
+    seed: u64,
+    rejected: &mut Vec<String>,
+) -> Option<Found> {
+    let runs: Vec<Run> = starts
+        .par_iter()
+        .enumerate()
+        .map(|(i, x0)| simulate_run(scn, x0, mix(seed, 0xC0FFEE + i as u64)))
+        .collect();
+    let mut violating: Vec<Run> = runs
+        .into_iter()
+        .filter(|r| !r.satisfied && r.diverged_at.is_none())
+        .collect();
+    violating.sort_by(|a, b| a.robustness.total_cmp(&b.robustness));
+    for run in violating.iter().take(3) {
+        match confirm(scn, run) {
+            Confirmation::Confirmed { run, basis } => {
+                return Some(Found {
+                    run,
+                    errors: Vec::new(),
+                    basis,
+                })
+            }
+            Confirmation::Rejected { reason } => rejected.push(reason),
+        }
+    }
+    None
+}
+
+/// Why a partition whose tubes do not hold and where no violation was found
+/// (`sims` simulations) stays `unknown`, and whether bisecting it can help.
+fn unresolved_reason(tree: &ReachTree, tubes: Tubes, sims: usize) -> (String, bool) {
+    let failed = tree.nodes.iter().find_map(|n| match &n.end {
+        NodeEnd::Failed { reason, .. } => Some(reason.clone()),
+        _ => None,
+    });
+    let diverged = tree.nodes.iter().find_map(|n| match n.end {
+        NodeEnd::Diverged { t } => Some(t),
+        _ => None,
+    });
+    if let Some(why) = &tree.incomplete {
+        (format!("the reach tree is incomplete: {why}"), true)
+    } else if let Some(why) = failed {
+        (format!("the reach failed {why}"), true)
+    } else if let Some(t) = diverged {
+        // The integrator gave up or the state blew up: a smaller initial box does not change that.
+        (format!(
+            "a sample simulation diverged at t = {t} (the integrator gave up or the state became non-finite); not refined: bisecting the initial set does not help an integration that fails"
+        ), false)
+    } else if tubes == Tubes::Outside {
+        (format!(
+            "a tube box lies entirely outside the requirement, but none of {sims} simulations violated it"
+        ), true)
+    } else {
+        (
+            "some tube boxes are partly outside the requirement".to_string(),
+            true,
+        )
+    }
 }
 
 /// Verify `scn`: see the module documentation.
@@ -374,134 +341,178 @@ pub fn verify(scn: &Scenario, opts: &VerifyOptions) -> Result<VerifyResult, Reac
     opts.validate().map_err(ReachError::Invalid)?;
     let start = Instant::now();
     let root = scn.init_boxes();
-    let scale: Vec<Vec<f64>> = root
-        .iter()
-        .map(|b| b.intervals().iter().map(|i| i.width()).collect())
-        .collect();
-    let mut stats = VerifyStats::default();
-    let mut leaves: Vec<Partition> = Vec::new();
-    let mut counterexample: Option<Counterexample> = None;
-    let mut basis = String::new();
+    let mut search = Search::new(opts, &root);
     let mut level: Vec<(String, Vec<BoxN>)> = vec![(String::new(), root)];
     let mut depth = 0;
     while !level.is_empty() {
+        level = search.level(scn, level, depth)?;
+        depth += 1;
+    }
+    Ok(search.finish(scn, start))
+}
+
+/// The state of the refinement: the leaves so far, the best counterexample
+/// and the counts.
+struct Search<'a> {
+    opts: &'a VerifyOptions,
+    /// The root box's widths, which normalise the bisection.
+    scale: Vec<Vec<f64>>,
+    stats: VerifyStats,
+    leaves: Vec<Partition>,
+    counterexample: Option<Counterexample>,
+    /// What the counterexample rests on.
+    basis: String,
+}
+
+impl<'a> Search<'a> {
+    fn new(opts: &'a VerifyOptions, root: &[BoxN]) -> Search<'a> {
+        Search {
+            opts,
+            scale: root
+                .iter()
+                .map(|b| b.intervals().iter().map(|i| i.width()).collect())
+                .collect(),
+            stats: VerifyStats::default(),
+            leaves: Vec::new(),
+            counterexample: None,
+            basis: String::new(),
+        }
+    }
+
+    /// Whether the refinement stops here: a counterexample was found and the settings say stop.
+    fn stopped(&self) -> bool {
+        self.counterexample.is_some() && self.opts.stop_at_counterexample
+    }
+
+    /// Analyse the partitions of one level (in parallel, `depth` bisections
+    /// deep): each becomes a leaf or is bisected into the next level, returned.
+    fn level(
+        &mut self,
+        scn: &Scenario,
+        level: Vec<(String, Vec<BoxN>)>,
+        depth: usize,
+    ) -> Result<Vec<(String, Vec<BoxN>)>, ReachError> {
+        let opts = self.opts;
         let outcomes: Vec<Result<Outcome, ReachError>> = level
             .par_iter()
-            .map(|(path, init)| analyse(scn, init, opts, mix(scn.seed, path_id(path))))
+            .map(|(path, init)| analyse(scn, init, opts, partition_seed(scn, path)))
             .collect();
         let mut next = Vec::new();
         for ((path, init), out) in level.into_iter().zip(outcomes) {
             let out = out?;
-            stats.nodes += out.tree.nodes.len();
-            stats.transitions += out.tree.transitions();
-            stats.tubes += out.tree.tubes;
-            stats.simulations += out.simulations;
-            let stop = counterexample.is_some() && opts.stop_at_counterexample;
-            let split = widest(&init, &scale).filter(|_| {
+            self.stats.nodes += out.tree.nodes.len();
+            self.stats.transitions += out.tree.transitions();
+            self.stats.tubes += out.tree.tubes;
+            self.stats.simulations += out.simulations;
+            let stop = self.stopped();
+            let split = widest(&init, &self.scale).filter(|_| {
                 out.verdict == Verdict::Unknown
                     && out.refinable
                     && depth < opts.max_refinements
                     && !stop
             });
             if let Some((a, i)) = split {
-                let (lo, hi) = init[a].bisect(i);
-                let mut l = init.clone();
-                l[a] = lo;
-                let mut h = init.clone();
-                h[a] = hi;
-                stats.refinements += 1;
-                next.push((format!("{path}0"), l));
-                next.push((format!("{path}1"), h));
+                self.stats.refinements += 1;
+                next.extend(bisect(&path, &init, a, i));
                 continue;
             }
-            if let Some(found) = out.counterexample {
-                let better = counterexample
-                    .as_ref()
-                    .is_none_or(|c| found.run.robustness < c.run.robustness);
-                if better {
-                    basis = found.basis;
-                    counterexample = Some(Counterexample {
-                        partition: path.clone(),
-                        run: found.run,
-                        errors: found.errors,
-                    });
-                }
-            }
-            let bound_hit = out.refinable && depth >= opts.max_refinements;
-            let reason = if out.verdict == Verdict::Unknown && bound_hit {
-                format!(
-                    "{} (refinement bound {} reached)",
-                    out.reason, opts.max_refinements
-                )
-            } else {
-                out.reason
-            };
-            leaves.push(Partition {
-                depth: path.len(),
-                path,
-                init,
-                verdict: out.verdict,
-                reason,
-                tree: Some(out.tree),
-            });
+            self.leaf(path, init, out, depth);
         }
-        if counterexample.is_some() && opts.stop_at_counterexample {
+        if self.stopped() {
             for (path, init) in next.drain(..) {
-                leaves.push(Partition {
-                    depth: path.len(),
+                self.leaves.push(Partition::new(
                     path,
                     init,
-                    verdict: Verdict::Unknown,
-                    reason: "not explored: a counterexample was already found".into(),
-                    tree: None,
+                    Verdict::Unknown,
+                    "not explored: a counterexample was already found".into(),
+                    None,
+                ));
+            }
+        }
+        Ok(next)
+    }
+
+    /// Record the partition `(path, init)` analysed as `out` as a leaf
+    /// (keeping its counterexample if it is the most violating so far).
+    fn leaf(&mut self, path: String, init: Vec<BoxN>, out: Outcome, depth: usize) {
+        if let Some(found) = out.counterexample {
+            let better = self
+                .counterexample
+                .as_ref()
+                .is_none_or(|c| found.run.robustness < c.run.robustness);
+            if better {
+                let Found { run, errors, basis } = found;
+                self.basis = basis;
+                self.counterexample = Some(Counterexample {
+                    partition: path.clone(),
+                    run,
+                    errors,
                 });
             }
         }
-        level = next;
-        depth += 1;
+        let max = self.opts.max_refinements;
+        let bound_hit = out.refinable && depth >= max;
+        let reason = if out.verdict == Verdict::Unknown && bound_hit {
+            format!("{} (refinement bound {max} reached)", out.reason)
+        } else {
+            out.reason
+        };
+        self.leaves.push(Partition::new(
+            path,
+            init,
+            out.verdict,
+            reason,
+            Some(out.tree),
+        ));
     }
-    leaves.sort_by(|a, b| a.path.cmp(&b.path));
-    let mut verdict = if counterexample.is_some() {
-        Verdict::Unsafe
-    } else if leaves.iter().all(|p| p.verdict == Verdict::Safe) {
-        Verdict::Safe
-    } else {
-        Verdict::Unknown
-    };
-    let mut guarantee = match verdict {
-        Verdict::Unsafe => Guarantee::Sound { basis },
-        Verdict::Unknown => Guarantee::None {
-            reason: "some partitions could be neither proved nor refuted".into(),
-        },
-        Verdict::Safe => Guarantee::None {
-            reason: String::new(),
-        },
-    };
-    if verdict == Verdict::Safe {
-        // The tubes come from their own samples: validate them on fresh runs.
-        let fresh = validate_fresh(scn, &leaves, &opts.fresh, mix(scn.seed, 0xF2E5));
-        stats.simulations += fresh.runs;
-        match fresh.escape {
-            None => guarantee = dryvr_guarantee(&leaves, &opts.dryvr, stats.tubes, &fresh),
-            Some(why) => {
-                verdict = Verdict::Unknown;
-                guarantee = Guarantee::None {
-                    reason: format!(
-                        "every tube box satisfies the requirement, but the tubes fail their validation: {why}"
-                    ),
-                };
+
+    /// The verdict over the leaves, validated on fresh runs when `safe`.
+    fn finish(mut self, scn: &Scenario, start: Instant) -> VerifyResult {
+        let mut leaves = std::mem::take(&mut self.leaves);
+        leaves.sort_by(|a, b| a.path.cmp(&b.path));
+        let mut verdict = if self.counterexample.is_some() {
+            Verdict::Unsafe
+        } else if leaves.iter().all(|p| p.verdict == Verdict::Safe) {
+            Verdict::Safe
+        } else {
+            Verdict::Unknown
+        };
+        let mut guarantee = match verdict {
+            Verdict::Unsafe => Guarantee::Sound { basis: self.basis },
+            Verdict::Unknown => Guarantee::None {
+                reason: "some partitions could be neither proved nor refuted".into(),
+            },
+            Verdict::Safe => Guarantee::None {
+                reason: String::new(),
+            },
+        };
+        let mut stats = self.stats;
+        if verdict == Verdict::Safe {
+            // The tubes come from their own samples: validate them on fresh runs.
+            let fresh = validate_fresh(scn, &leaves, &self.opts.fresh, mix(scn.seed, 0xF2E5));
+            stats.simulations += fresh.runs;
+            match fresh.escape {
+                None => guarantee = dryvr_guarantee(&leaves, &self.opts.dryvr, stats.tubes, &fresh),
+                Some(why) => {
+                    verdict = Verdict::Unknown;
+                    guarantee = Guarantee::None {
+                        reason: format!(
+                            "every tube box satisfies the requirement, but the tubes fail their validation: {why}"
+                        ),
+                    };
+                }
             }
         }
+        stats.partitions = leaves.len();
+        stats.wall_time_s = start.elapsed().as_secs_f64();
+        VerifyResult {
+            verdict,
+            guarantee,
+            partitions: leaves,
+            counterexample: self.counterexample,
+            stats,
+        }
     }
-    stats.partitions = leaves.len();
-    stats.wall_time_s = start.elapsed().as_secs_f64();
-    Ok(VerifyResult {
-        verdict,
-        guarantee,
-        partitions: leaves,
-        counterexample,
-        stats,
-    })
 }
 
 /// The guarantee of a `safe` verdict whose tubes passed the fresh-run validation `fresh`.
@@ -536,59 +547,4 @@ pub(crate) fn dryvr_guarantee(
         distribution: fresh.distribution.clone(),
         statement,
     }
-}
-
-/// Of all points of `runs`, how many lie in a tube of some analysed partition
-/// (a node where the agent is in the point's mode, at the point's grid
-/// instant, with a relative tolerance of 1e-9): `(inside, total)`.
-pub fn points_in_tubes(partitions: &[Partition], runs: &[Run], dt: f64) -> (usize, usize) {
-    let mut inside = 0;
-    let mut total = 0;
-    for run in runs {
-        for (a, tr) in run.traces.iter().enumerate() {
-            for (p, mode) in tr.points.iter().zip(&tr.modes) {
-                let k = (p[0] / dt).round() as usize;
-                let x = &p[1..];
-                let tol = 1e-9 * (1.0 + x.iter().fold(0.0f64, |m, v| m.max(v.abs())));
-                let hit = partitions.iter().filter_map(|q| q.tree.as_ref()).any(|t| {
-                    t.nodes.iter().any(|n| {
-                        let na = &n.agents[a];
-                        // A time-abstract node's trajectories may lag its time stamps.
-                        let lag = (n.lag / dt).round() as usize;
-                        na.mode == *mode
-                            && (k.saturating_sub(lag)..=k).any(|j| na.boxes.contains_at(j, x, tol))
-                    })
-                });
-                total += 1;
-                inside += hit as usize;
-            }
-        }
-    }
-    (inside, total)
-}
-
-/// The (agent, dimension) of widest normalised extent, if any has width.
-pub(crate) fn widest(init: &[BoxN], scale: &[Vec<f64>]) -> Option<(usize, usize)> {
-    let mut best = None;
-    let mut best_w = 0.0;
-    for (a, b) in init.iter().enumerate() {
-        for (i, iv) in b.intervals().iter().enumerate() {
-            let s = scale[a][i];
-            if s <= 0.0 {
-                continue;
-            }
-            let w = iv.width() / s;
-            if w > best_w {
-                best_w = w;
-                best = Some((a, i));
-            }
-        }
-    }
-    best
-}
-
-pub(crate) fn path_id(path: &str) -> u64 {
-    path.bytes().fold(1u64, |h, b| {
-        h.wrapping_mul(3).wrapping_add((b - b'0') as u64 + 1)
-    })
 }

@@ -1,12 +1,18 @@
 //! Hybrid, multi-agent scenarios: the joint layout, bound transitions,
 //! closed-loop hybrid simulation and the reach tree.
 
+mod builder;
+mod entry;
 mod layout;
+mod node;
+mod scan;
 mod scenario;
 mod simulate;
 mod tree;
 
+pub use builder::ScenarioBuilder;
 pub use layout::Layout;
-pub use scenario::{AgentSpec, BoundTransition, Limits, Scenario, ScenarioBuilder, ScenarioError};
+pub use node::{NodeAgent, NodeEnd, ReachNode, ReachTree, TransitionInfo};
+pub use scenario::{AgentSpec, BoundTransition, Limits, Scenario, ScenarioError};
 pub use simulate::{simulate_run, Run, Trace};
-pub use tree::{reach_tree, NodeAgent, NodeEnd, ReachNode, ReachTree, TransitionInfo};
+pub use tree::reach_tree;

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::Scenario;
+use super::scenario::Scenario;
 use crate::geom::{rng_for, Rng};
 use crate::reach::Stepper;
 use crate::sensors::SensorRun;
@@ -54,10 +54,39 @@ struct AgentRun<'a> {
 /// Simulate `scn` from the initial states `x0` (one per agent) with sensor
 /// randomness drawn from `seed`.
 pub fn simulate_run(scn: &Scenario, x0: &[Vec<f64>], seed: u64) -> Run {
-    let lay = scn.layout();
-    let mut slots = vec![0.0; lay.len()];
-    let mut runs: Vec<AgentRun> = scn
-        .agents
+    let mut runs = start_agents(scn, x0, seed);
+    let mut rec = Recorder::new(scn, x0, seed);
+    rec.record(&runs, 0.0);
+    let fired = switch(scn, &mut runs, &mut rec.slots, 0);
+    if fired > 0 {
+        rec.out.transitions += fired;
+        rec.record(&runs, 0.0);
+    }
+    for k in 0..scn.steps() {
+        advance(scn, &mut runs, k);
+        let t1 = (k + 1) as f64 * scn.dt;
+        rec.record(&runs, t1);
+        if runs.iter().any(|r| r.x.iter().any(|v| !v.is_finite())) {
+            let out = &mut rec.out;
+            out.diverged_at = Some(t1);
+            out.satisfied = false;
+            out.violation_time.get_or_insert(t1);
+            break;
+        }
+        let fired = switch(scn, &mut runs, &mut rec.slots, k + 1);
+        if fired > 0 {
+            rec.out.transitions += fired;
+            rec.record(&runs, t1);
+        }
+    }
+    let mut out = rec.out;
+    out.traces = rec.traces;
+    out
+}
+
+/// Every agent at its initial state and mode, its sensor run started.
+fn start_agents<'a>(scn: &'a Scenario, x0: &[Vec<f64>], seed: u64) -> Vec<AgentRun<'a>> {
+    scn.agents
         .iter()
         .enumerate()
         .map(|(a, spec)| {
@@ -74,89 +103,92 @@ pub fn simulate_run(scn: &Scenario, x0: &[Vec<f64>], seed: u64) -> Run {
                 sensor_run,
             }
         })
-        .collect();
-    let mut traces: Vec<Trace> = scn
-        .agents
-        .iter()
-        .map(|s| Trace {
-            agent: s.id.clone(),
-            points: Vec::with_capacity(scn.steps() + 1),
-            modes: Vec::with_capacity(scn.steps() + 1),
-        })
-        .collect();
-    let mut out = Run {
-        seed,
-        init: x0.to_vec(),
-        traces: Vec::new(),
-        satisfied: true,
-        robustness: f64::INFINITY,
-        violation_time: None,
-        transitions: 0,
-        diverged_at: None,
-    };
-    let req = scn.bound_requirement();
-    let record =
-        |runs: &[AgentRun], traces: &mut [Trace], slots: &mut [f64], t: f64, out: &mut Run| {
-            slots[0] = t;
-            for (a, r) in runs.iter().enumerate() {
-                let off = lay.offset(a);
-                slots[off..off + r.x.len()].copy_from_slice(&r.x);
-                let mut p = Vec::with_capacity(r.x.len() + 1);
-                p.push(t);
-                p.extend_from_slice(&r.x);
-                traces[a].points.push(p);
-                traces[a]
-                    .modes
-                    .push(scn.agents[a].agent.mode_names()[r.mode].clone());
+        .collect()
+}
+
+/// Advance every agent one grid step from index `k`: at its control
+/// instants it observes and its controller runs first.
+fn advance(scn: &Scenario, runs: &mut [AgentRun], k: usize) {
+    let t = k as f64 * scn.dt;
+    for (a, r) in runs.iter_mut().enumerate() {
+        let spec = &scn.agents[a];
+        if !r.u.is_empty() && (k - r.last_switch).is_multiple_of(scn.period_steps(a)) {
+            let seen = match r.sensor_run.as_mut() {
+                Some(run) => run.observe(t, &r.x, &mut r.rng, &mut r.y),
+                None => spec.sensor.observe(t, &r.x, &mut r.rng, &mut r.y),
+            };
+            if seen.is_err() {
+                r.x.fill(f64::NAN);
+            } else {
+                spec.agent.control(r.mode, t, &r.y, &mut r.u);
             }
-            if !req.is_empty() {
-                let rob = req.robustness(slots);
-                out.robustness = out.robustness.min(rob);
-                if !req.holds(slots) && out.satisfied {
-                    out.satisfied = false;
-                    out.violation_time = Some(t);
-                }
-            }
-        };
-    record(&runs, &mut traces, &mut slots, 0.0, &mut out);
-    let fired = switch(scn, &mut runs, &mut slots, 0);
-    if fired > 0 {
-        out.transitions += fired;
-        record(&runs, &mut traces, &mut slots, 0.0, &mut out);
+        }
+        r.stepper.advance(r.mode, t, scn.dt, &mut r.x, &r.u);
     }
-    for k in 0..scn.steps() {
-        let t = k as f64 * scn.dt;
-        for (a, r) in runs.iter_mut().enumerate() {
-            let spec = &scn.agents[a];
-            if !r.u.is_empty() && (k - r.last_switch) % scn.period_steps(a) == 0 {
-                let seen = match r.sensor_run.as_mut() {
-                    Some(run) => run.observe(t, &r.x, &mut r.rng, &mut r.y),
-                    None => spec.sensor.observe(t, &r.x, &mut r.rng, &mut r.y),
-                };
-                if seen.is_err() {
-                    r.x.fill(f64::NAN);
-                } else {
-                    spec.agent.control(r.mode, t, &r.y, &mut r.u);
-                }
-            }
-            r.stepper.advance(r.mode, t, scn.dt, &mut r.x, &r.u);
-        }
-        let t1 = (k + 1) as f64 * scn.dt;
-        record(&runs, &mut traces, &mut slots, t1, &mut out);
-        if runs.iter().any(|r| r.x.iter().any(|v| !v.is_finite())) {
-            out.diverged_at = Some(t1);
-            out.satisfied = false;
-            out.violation_time.get_or_insert(t1);
-            break;
-        }
-        let fired = switch(scn, &mut runs, &mut slots, k + 1);
-        if fired > 0 {
-            out.transitions += fired;
-            record(&runs, &mut traces, &mut slots, t1, &mut out);
+}
+
+/// The run being recorded: the traces, the joint slots and the requirement so far.
+struct Recorder<'a> {
+    scn: &'a Scenario,
+    slots: Vec<f64>,
+    traces: Vec<Trace>,
+    out: Run,
+}
+
+impl<'a> Recorder<'a> {
+    fn new(scn: &'a Scenario, x0: &[Vec<f64>], seed: u64) -> Recorder<'a> {
+        let traces = scn
+            .agents
+            .iter()
+            .map(|s| Trace {
+                agent: s.id.clone(),
+                points: Vec::with_capacity(scn.steps() + 1),
+                modes: Vec::with_capacity(scn.steps() + 1),
+            })
+            .collect();
+        Recorder {
+            scn,
+            slots: vec![0.0; scn.layout().len()],
+            traces,
+            out: Run {
+                seed,
+                init: x0.to_vec(),
+                traces: Vec::new(),
+                satisfied: true,
+                robustness: f64::INFINITY,
+                violation_time: None,
+                transitions: 0,
+                diverged_at: None,
+            },
         }
     }
-    out.traces = traces;
-    out
+
+    /// Record every agent's state and mode at time `t`, and check the requirement there.
+    fn record(&mut self, runs: &[AgentRun], t: f64) {
+        let (scn, lay) = (self.scn, self.scn.layout());
+        self.slots[0] = t;
+        for (a, r) in runs.iter().enumerate() {
+            let off = lay.offset(a);
+            self.slots[off..off + r.x.len()].copy_from_slice(&r.x);
+            let mut p = Vec::with_capacity(r.x.len() + 1);
+            p.push(t);
+            p.extend_from_slice(&r.x);
+            self.traces[a].points.push(p);
+            self.traces[a]
+                .modes
+                .push(scn.agents[a].agent.mode_names()[r.mode].clone());
+        }
+        let req = scn.bound_requirement();
+        if !req.is_empty() {
+            let out = &mut self.out;
+            let rob = req.robustness(&self.slots);
+            out.robustness = out.robustness.min(rob);
+            if !req.holds(&self.slots) && out.satisfied {
+                out.satisfied = false;
+                out.violation_time = Some(t);
+            }
+        }
+    }
 }
 
 /// Take every agent's first enabled transition at grid index `k`, agents in

@@ -43,9 +43,12 @@
 use rayon::prelude::*;
 
 use super::adversary;
-use super::dryvr::{self, DryvrOptions, SamplePlan};
-use super::sweep::{Sweep, EXCURSION_FACTOR};
-use super::{Integrator, ReachError, Stepper, Tube};
+use super::dryvr::{self, DryvrOptions};
+use super::fit::{fit, Fit};
+use super::integrate::{Integrator, Stepper};
+use super::sweep::Sweep;
+use super::tube::Tube;
+use super::ReachError;
 use crate::agents::Agent;
 use crate::geom::{rng_for, BoxN, Interval, Rng};
 use crate::sensors::{Sensor, SensorError};
@@ -254,6 +257,8 @@ impl ModeReacher<'_> {
         })
     }
 
+    /// The set-valued reach: one segment at a time over the state box and
+    /// one error box per control instant (see the module documentation).
     fn reach_set_valued(
         &self,
         mode: usize,
@@ -264,144 +269,140 @@ impl ModeReacher<'_> {
         until: &BoxPredicate<'_>,
     ) -> Result<ModeReach, ReachError> {
         let n = init.dim();
-        let mut tube = Tube::empty(k0, self.dt, n);
+        let mut acc = Reached {
+            tube: Tube::empty(k0, self.dt, n),
+            samples: usize::MAX,
+            simulations: 0,
+            random_samples: self.opts.random_count(),
+        };
         let mut x_box: Vec<Interval> = init.intervals().to_vec();
         let mut ka = k0;
-        let mut samples = usize::MAX;
         let mut segment = 0u64;
-        let mut simulations = 0;
-        let stop =
-            |tube: Tube, samples: usize, diverged_at, simulations, failed, stopped| ModeReach {
-                tube,
-                samples: if samples == usize::MAX { 0 } else { samples },
-                random_samples: self.opts.random_count(),
-                diverged_at,
-                simulations,
-                failed,
-                stopped,
-            };
         while ka < k_end {
-            let (instants, kb) = self.segment_instants(ka, k0, k_end);
             let seg_seed = crate::geom::mix(seed, segment);
-            let mut m = instants.len();
-            // A sensor that fails on a reachable box ends the tube there; one
-            // that cannot be used on sets at all is an error.
-            let mut e_boxes = match self.guess_errors(mode, &x_box, &instants, ka, k0) {
-                Ok(e) => e,
-                Err(e @ SensorError::Failed { .. }) => {
-                    let why = format!("at t = {:.2}: {e}", ka as f64 * self.dt);
-                    return Ok(stop(tube, samples, None, simulations, Some(why), false));
-                }
-                Err(e) => return Err(e.into()),
-            };
-            let mut attempt = 0;
-            // Rounds without a fixed point at the current length.
-            let mut rounds = 0;
-            let fitted = loop {
-                let seg_end = if m == instants.len() { kb } else { instants[m] };
-                let names: Vec<String> =
-                    init.names()
-                        .iter()
-                        .cloned()
-                        .chain((0..m).flat_map(|j| {
-                            init.names().iter().map(move |s| format!("{s}~error{j}"))
-                        }))
-                        .collect();
-                let ivs: Vec<Interval> = x_box
-                    .iter()
-                    .copied()
-                    .chain(e_boxes[..m].iter().flatten().copied())
-                    .collect();
-                let aug = BoxN::new(names, ivs)
-                    .map_err(|e| ReachError::Invalid(format!("observation error box: {e}")))?;
-                let mut rng = rng_for(seg_seed, attempt);
-                let mut plan = dryvr::sample_plan(&aug, self.opts, &mut rng);
-                if self.opts.designed_errors {
-                    adversary::add_designed(&mut plan, &x_box, &e_boxes[..m], self.opts, &mut rng);
-                }
-                simulations += plan.points.len();
-                let (traces, sweeps): (Vec<Vec<f64>>, Vec<Vec<f64>>) = plan
-                    .points
-                    .par_iter()
-                    .map(|p| self.simulate_errors(mode, &p[..n], &p[n..], ka, seg_end, k0, true))
-                    .unzip();
-                let fit_out = fit(&traces, &sweeps, &plan, &aug, n, ka, self.dt, self.opts);
-                let seg = &fit_out.0;
-                // One period needs no check; a diverged segment ends the tube.
-                if m == 1 || seg.is_empty() || fit_out.1.is_some() {
-                    break (fit_out, plan.points.len(), seg_end);
-                }
-                // The error each instant needs, from the tube's box at that instant.
-                let need: Result<Vec<Vec<Interval>>, SensorError> = (1..m)
-                    .map(|j| {
-                        let i = (instants[j] - ka).min(seg.len() - 1);
-                        let t = instants[j] as f64 * self.dt;
-                        self.sensor.error_set(t, &seg.intervals(i))
-                    })
-                    .collect();
-                let need = match need {
-                    Ok(need) => need,
-                    Err(SensorError::Failed { .. }) => {
-                        // Some instant's box leaves where the sensor is
-                        // defined: a shorter segment re-boxes sooner.
-                        m = (m / 2).max(1);
-                        attempt += 1;
-                        rounds = 0;
-                        continue;
-                    }
-                    Err(e) => return Err(e.into()),
-                };
-                if need
-                    .iter()
-                    .zip(&e_boxes[1..m])
-                    .all(|(a, b)| a.iter().zip(b).all(|(a, b)| b.contains_interval(a)))
-                {
-                    break (fit_out, plan.points.len(), seg_end);
-                }
-                attempt += 1;
-                rounds += 1;
-                if rounds == 4 {
-                    // No fixed point at this length: halve the segment.
-                    m = (m / 2).max(1);
-                    rounds = 0;
-                }
-                // Grow past what was needed by a tenth of its width, so that a
-                // slightly larger tube next time still fits: error sets that
-                // depend on the state (a contract's radius) converge in one or
-                // two rounds instead of creeping.
-                for (e, need) in e_boxes[1..].iter_mut().zip(&need) {
-                    for (a, b) in e.iter_mut().zip(need) {
-                        let h = a.hull(b);
-                        let w = 0.05 * h.width();
-                        *a = Interval::raw(h.lo - w, h.hi + w);
-                    }
-                }
+            let at = Segment { ka, k0, k_end };
+            let fitted = match self.reach_segment(mode, init, &x_box, at, seg_seed, &mut acc)? {
+                Ok(f) => f,
+                Err(why) => return Ok(acc.stop(None, Some(why), false)),
             };
             let ((seg, diverged, end), used, seg_end) = fitted;
-            samples = samples.min(used);
+            acc.samples = acc.samples.min(used);
             let held = (0..seg.len()).any(|i| {
                 let (t0, t1) = seg.time(i);
                 until(Interval::raw(t0, t1), &seg.intervals(i))
             });
-            tube.extend(&seg);
+            acc.tube.extend(&seg);
             let (Some((lo, hi)), None) = (end, diverged) else {
-                return Ok(stop(
-                    tube,
-                    samples,
-                    Some(diverged.unwrap_or(ka)),
-                    simulations,
-                    None,
-                    false,
-                ));
+                return Ok(acc.stop(Some(diverged.unwrap_or(ka)), None, false));
             };
             if held && seg_end < k_end {
-                return Ok(stop(tube, samples, None, simulations, None, true));
+                return Ok(acc.stop(None, None, true));
             }
             x_box = (0..n).map(|j| Interval::raw(lo[j], hi[j])).collect();
             ka = seg_end;
             segment += 1;
         }
-        Ok(stop(tube, samples, None, simulations, None, false))
+        Ok(acc.stop(None, None, false))
+    }
+
+    /// Reach the segment from `at.ka` (seeded `seg_seed`; its simulations
+    /// counted in `acc`) from the state box `x_box`: grow each control
+    /// instant's error box until it holds every state of the tube at that
+    /// instant, halving the segment without a fixed point or when a box
+    /// leaves the sensor's domain. The fit, its samples and where it ends;
+    /// or (inner `Err`) why the sensor failed on `x_box`.
+    fn reach_segment(
+        &self,
+        mode: usize,
+        init: &BoxN,
+        x_box: &[Interval],
+        at: Segment,
+        seg_seed: u64,
+        acc: &mut Reached,
+    ) -> Result<Result<FittedSegment, String>, ReachError> {
+        let Segment { ka, k0, k_end } = at;
+        let n = init.dim();
+        let (instants, kb) = self.segment_instants(ka, k0, k_end);
+        let mut m = instants.len();
+        // A sensor that fails on a reachable box ends the tube there; one
+        // that cannot be used on sets at all is an error.
+        let mut e_boxes = match self.guess_errors(mode, x_box, &instants, ka, k0) {
+            Ok(e) => e,
+            Err(e @ SensorError::Failed { .. }) => {
+                return Ok(Err(format!("at t = {:.2}: {e}", ka as f64 * self.dt)));
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let mut attempt = 0;
+        // Rounds without a fixed point at the current length.
+        let mut rounds = 0;
+        loop {
+            let seg_end = if m == instants.len() { kb } else { instants[m] };
+            let aug = augmented_box(init, x_box, &e_boxes[..m])?;
+            let mut rng = rng_for(seg_seed, attempt);
+            let mut plan = dryvr::sample_plan(&aug, self.opts, &mut rng);
+            if self.opts.designed_errors {
+                adversary::add_designed(&mut plan, x_box, &e_boxes[..m], self.opts, &mut rng);
+            }
+            acc.simulations += plan.points.len();
+            let (traces, sweeps): (Vec<Vec<f64>>, Vec<Vec<f64>>) = plan
+                .points
+                .par_iter()
+                .map(|p| self.simulate_errors(mode, &p[..n], &p[n..], ka, seg_end, k0, true))
+                .unzip();
+            let fit_out = fit(&traces, &sweeps, &plan, &aug, n, ka, self.dt, self.opts);
+            let seg = &fit_out.0;
+            // One period needs no check; a diverged segment ends the tube.
+            if m == 1 || seg.is_empty() || fit_out.1.is_some() {
+                return Ok(Ok((fit_out, plan.points.len(), seg_end)));
+            }
+            let need = match self.needed_errors(seg, &instants[..m], ka) {
+                Ok(need) => need,
+                Err(SensorError::Failed { .. }) => {
+                    // Some instant's box leaves where the sensor is
+                    // defined: a shorter segment re-boxes sooner.
+                    m = (m / 2).max(1);
+                    attempt += 1;
+                    rounds = 0;
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            };
+            if need
+                .iter()
+                .zip(&e_boxes[1..m])
+                .all(|(a, b)| a.iter().zip(b).all(|(a, b)| b.contains_interval(a)))
+            {
+                return Ok(Ok((fit_out, plan.points.len(), seg_end)));
+            }
+            attempt += 1;
+            rounds += 1;
+            if rounds == 4 {
+                // No fixed point at this length: halve the segment.
+                m = (m / 2).max(1);
+                rounds = 0;
+            }
+            grow_errors(&mut e_boxes[1..], &need);
+        }
+    }
+
+    /// The error each control instant after the first of `instants` needs:
+    /// the sensor's error set over the segment tube `seg`'s box at that
+    /// instant (the segment starting at grid index `ka`).
+    fn needed_errors(
+        &self,
+        seg: &Tube,
+        instants: &[usize],
+        ka: usize,
+    ) -> Result<Vec<Vec<Interval>>, SensorError> {
+        instants[1..]
+            .iter()
+            .map(|&k| {
+                let i = (k - ka).min(seg.len() - 1);
+                let t = k as f64 * self.dt;
+                self.sensor.error_set(t, &seg.intervals(i))
+            })
+            .collect()
     }
 
     /// The control instants of the segment from `ka` (up to
@@ -462,92 +463,80 @@ impl ModeReacher<'_> {
     }
 }
 
-/// A box as its lower and upper corners.
-type Corners = (Vec<f64>, Vec<f64>);
+/// Where a segment starts (`ka`), where the control clock started (`k0`)
+/// and where the tube must end (`k_end`), in grid indices.
+#[derive(Clone, Copy)]
+struct Segment {
+    ka: usize,
+    k0: usize,
+    k_end: usize,
+}
 
-/// Widen each of the first `steps` boxes (flat, `n` per box) by the largest
-/// sampled excursion between its instants, times [`EXCURSION_FACTOR`].
-fn widen_by_excursions(
-    lo: &mut [f64],
-    hi: &mut [f64],
-    sweeps: &[Vec<f64>],
-    n: usize,
-    steps: usize,
-) {
-    let mut up = vec![0.0f64; steps * n];
-    let mut down = vec![0.0f64; steps * n];
-    for sw in sweeps {
-        for k in 0..steps.min(sw.len() / (2 * n)) {
-            let row = &sw[2 * n * k..2 * n * (k + 1)];
-            for j in 0..n {
-                up[k * n + j] = up[k * n + j].max(row[j]);
-                down[k * n + j] = down[k * n + j].max(row[n + j]);
-            }
+/// A segment's fit, the samples behind it and the grid index where it ends.
+type FittedSegment = (Fit, usize, usize);
+
+/// The tube of a set-valued reach so far, with what it rests on.
+struct Reached {
+    tube: Tube,
+    /// The smallest sample count of a segment (`usize::MAX`: none yet).
+    samples: usize,
+    simulations: usize,
+    random_samples: usize,
+}
+
+impl Reached {
+    /// The reach as it stands, ending here.
+    fn stop(self, diverged_at: Option<usize>, failed: Option<String>, stopped: bool) -> ModeReach {
+        ModeReach {
+            tube: self.tube,
+            samples: if self.samples == usize::MAX {
+                0
+            } else {
+                self.samples
+            },
+            random_samples: self.random_samples,
+            diverged_at,
+            simulations: self.simulations,
+            failed,
+            stopped,
         }
-    }
-    for i in 0..steps * n {
-        hi[i] += EXCURSION_FACTOR * up[i];
-        lo[i] -= EXCURSION_FACTOR * down[i];
     }
 }
 
-/// Fit a tube to sampled traces of `n` state values per step (the plan's
-/// points may have more dimensions: observation errors); traces are cut
-/// before the first non-finite value. Also returns the grid index of
-/// divergence and, without divergence, the box reached at the last instant.
-#[allow(clippy::too_many_arguments)]
-fn fit(
-    traces: &[Vec<f64>],
-    sweeps: &[Vec<f64>],
-    plan: &SamplePlan,
+/// The augmented box `X × E_0 × … × E_{m−1}` over the state box `x_box`
+/// (named after `init`'s states) and the error boxes `e_boxes`.
+fn augmented_box(
     init: &BoxN,
-    n: usize,
-    k0: usize,
-    dt: f64,
-    opts: &DryvrOptions,
-) -> (Tube, Option<usize>, Option<Corners>) {
-    let steps = traces[0].len() / n;
-    let finite_steps = traces
+    x_box: &[Interval],
+    e_boxes: &[Vec<Interval>],
+) -> Result<BoxN, ReachError> {
+    let names: Vec<String> = init
+        .names()
         .iter()
-        .map(|tr| {
-            tr.chunks(n)
-                .position(|s| s.iter().any(|v| !v.is_finite()))
-                .unwrap_or(steps)
-        })
-        .min()
-        .unwrap_or(steps);
-    let diverged = (finite_steps < steps).then_some(k0 + finite_steps);
-    let mut tube = Tube::empty(k0, dt, n);
-    if finite_steps < 2 {
-        return (tube, diverged, None);
+        .cloned()
+        .chain(
+            (0..e_boxes.len())
+                .flat_map(|j| init.names().iter().map(move |s| format!("{s}~error{j}"))),
+        )
+        .collect();
+    let ivs: Vec<Interval> = x_box
+        .iter()
+        .copied()
+        .chain(e_boxes.iter().flatten().copied())
+        .collect();
+    BoxN::new(names, ivs).map_err(|e| ReachError::Invalid(format!("observation error box: {e}")))
+}
+
+/// Grow each error box of `e_boxes` to hold what was needed (`need`) and a
+/// tenth of the hull's width more, so that a slightly larger tube next time
+/// still fits: error sets that depend on the state (a contract's radius)
+/// converge in one or two rounds instead of creeping.
+fn grow_errors(e_boxes: &mut [Vec<Interval>], need: &[Vec<Interval>]) {
+    for (e, need) in e_boxes.iter_mut().zip(need) {
+        for (a, b) in e.iter_mut().zip(need) {
+            let h = a.hull(b);
+            let w = 0.05 * h.width();
+            *a = Interval::raw(h.lo - w, h.hi + w);
+        }
     }
-    let cut: Vec<Vec<f64>>;
-    let used: &[Vec<f64>] = if finite_steps < steps {
-        cut = traces
-            .iter()
-            .map(|t| t[..finite_steps * n].to_vec())
-            .collect();
-        &cut
-    } else {
-        traces
-    };
-    let starts: Vec<&[f64]> = plan.points.iter().map(Vec::as_slice).collect();
-    let df = dryvr::bloat_designed(
-        used,
-        n,
-        n,
-        &starts,
-        &init.radius(),
-        &plan.axis_pairs,
-        &plan.designed,
-        opts,
-    );
-    let (mut lo, mut hi) = dryvr::boxes(used, &df, n, n);
-    widen_by_excursions(&mut lo, &mut hi, sweeps, n, finite_steps - 1);
-    for k in 0..finite_steps - 1 {
-        let a = k * n;
-        tube.push(&lo[a..a + n], &hi[a..a + n]);
-    }
-    let end = diverged.is_none().then(|| dryvr::end_box(used, &df, n, n));
-    (tube, diverged, end)
 }

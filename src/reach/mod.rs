@@ -4,6 +4,7 @@
 pub mod adversary;
 pub mod closed_loop;
 pub mod dryvr;
+mod fit;
 mod guarantee;
 pub mod integrate;
 pub mod requirement;

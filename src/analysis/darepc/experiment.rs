@@ -8,10 +8,10 @@ use rand::Rng as _;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{DarepcResult, EnvGrid, Partition};
-use crate::analysis::verify::points_in_tubes;
-use crate::analysis::Perception;
-use crate::contracts::Contract;
+use super::result::DarepcResult;
+use crate::analysis::partition::{points_in_tubes, Partition};
+use crate::analysis::perception::Perception;
+use crate::contracts::{Contract, EnvGrid};
 use crate::geom::{mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, Run, Scenario};
 

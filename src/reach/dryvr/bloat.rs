@@ -1,0 +1,463 @@
+//! The bloat: sensitivities estimated from the sampled traces, pairwise
+//! and by axis pairs (plus designed error sequences), fitted and turned into
+//! tube boxes.
+
+use super::options::{Bloat, DryvrOptions};
+use super::plan::Designed;
+
+const SENS_FLOOR: f64 = 1e-6;
+const DIST_EPS: f64 = 1e-10;
+
+/// Above this many sample traces, the pairwise estimate only uses pairs with
+/// at least one non-axis sample (the axis samples' coupling is covered by the
+/// sensitivity-matrix estimate); below it, every pair.
+pub const ALL_PAIRS_LIMIT: usize = 64;
+
+/// The bloat `df` (flat, `steps × n_out`) of the first `n_out` dimensions,
+/// from sampled traces (each flat with `n` values per step, trace 0 the centre).
+pub fn bloat(
+    traces: &[Vec<f64>],
+    n: usize,
+    n_out: usize,
+    radii: &[f64],
+    axis_pairs: &[(usize, usize, usize)],
+    opts: &DryvrOptions,
+) -> Vec<f64> {
+    let starts: Vec<&[f64]> = traces.iter().map(|t| &t[..n]).collect();
+    bloat_from(traces, n, n_out, &starts, radii, axis_pairs, opts)
+}
+
+/// As [`bloat`], with each trace's initial point given apart (`starts`,
+/// one value per entry of `radii`) rather than read from its first row: for
+/// sampled dimensions that are constant along a trace (observation errors),
+/// which the traces then need not carry.
+pub fn bloat_from(
+    traces: &[Vec<f64>],
+    n: usize,
+    n_out: usize,
+    starts: &[&[f64]],
+    radii: &[f64],
+    axis_pairs: &[(usize, usize, usize)],
+    opts: &DryvrOptions,
+) -> Vec<f64> {
+    bloat_designed(
+        traces,
+        n,
+        n_out,
+        starts,
+        radii,
+        axis_pairs,
+        &Designed::default(),
+        opts,
+    )
+}
+
+/// As [`bloat_from`], with designed observation-error samples: the bloat is
+/// the larger of the pairwise estimate and the sum of the state's
+/// sensitivity (its axis pairs, or the pairwise estimate over the other
+/// samples when there are none) and the error sequence's (the largest of:
+/// the error axis pairs summed, the designed block pairs summed, the designed
+/// corners' distance from the centre). For a linear loop the sum is the exact
+/// worst case over the state box and every error sequence that is constant
+/// on the blocks (or on each instant, with error axis pairs).
+#[allow(clippy::too_many_arguments)]
+pub fn bloat_designed(
+    traces: &[Vec<f64>],
+    n: usize,
+    n_out: usize,
+    starts: &[&[f64]],
+    radii: &[f64],
+    axis_pairs: &[(usize, usize, usize)],
+    designed: &Designed,
+    opts: &DryvrOptions,
+) -> Vec<f64> {
+    let s = Samples {
+        traces,
+        n,
+        n_out,
+        steps: traces[0].len() / n,
+    };
+    let rho: Vec<f64> = radii
+        .iter()
+        .map(|&r| if r > 0.0 { r } else { 1.0 })
+        .collect();
+    let is_axis: Vec<bool> = {
+        let mut v = vec![false; traces.len()];
+        for &(_, p, m) in axis_pairs {
+            v[p] = true;
+            v[m] = true;
+        }
+        v
+    };
+    let is_designed: Vec<bool> = (0..traces.len()).map(|i| designed.contains(i)).collect();
+    let any_designed = is_designed.iter().any(|&d| d);
+    let state_axis = axis_pairs
+        .iter()
+        .any(|&(d, ..)| !any_designed || d < designed.state_dims);
+    // The pairwise estimate over the samples that are not designed, when it
+    // stands in for the state's sensitivity.
+    let (mut df, plain) = s.pairwise(
+        starts,
+        &rho,
+        &is_axis,
+        &is_designed,
+        any_designed && !state_axis,
+    );
+    // Sensitivity-matrix estimate: half the spread of each axis pair, summed
+    // (state axes and error axes apart when error sequences are designed).
+    if !any_designed {
+        if !axis_pairs.is_empty() {
+            let sum = s.half_spread(&mut axis_pairs.iter().map(|&(_, p, m)| (p, m)));
+            for (d, s) in df.iter_mut().zip(&sum) {
+                *d = d.max(*s);
+            }
+        }
+    } else {
+        s.superpose(&mut df, plain, axis_pairs, designed);
+    }
+    // The initial set is known exactly.
+    df[..n_out].copy_from_slice(&radii[..n_out]);
+    if opts.bloat == Bloat::PiecewiseExp && s.steps > 1 {
+        s.fit_piecewise_exp(&mut df, &rho, radii);
+    }
+    if opts.factor != 1.0 {
+        for d in df.iter_mut().skip(n_out) {
+            *d *= opts.factor;
+        }
+    }
+    df
+}
+
+/// Sampled traces, each flat with `n` values per step over `steps` steps, of
+/// which the bloat covers the first `n_out`; trace 0 is the centre.
+struct Samples<'t> {
+    traces: &'t [Vec<f64>],
+    n: usize,
+    n_out: usize,
+    steps: usize,
+}
+
+impl Samples<'_> {
+    /// Row `k` of trace `t`, its first `n_out` values.
+    fn row(&self, t: usize, k: usize) -> &[f64] {
+        &self.traces[t][k * self.n..k * self.n + self.n_out]
+    }
+
+    /// The pairwise estimate `df` (flat, `steps × n_out`) over the pairs
+    /// that count: not two axis samples among many traces, not two designed
+    /// sequences (their effect is in the superposition term). With `plain`,
+    /// also the estimate over the pairs of samples that are not designed.
+    fn pairwise(
+        &self,
+        starts: &[&[f64]],
+        rho: &[f64],
+        is_axis: &[bool],
+        is_designed: &[bool],
+        plain: bool,
+    ) -> (Vec<f64>, Option<Vec<f64>>) {
+        let (steps, n_out) = (self.steps, self.n_out);
+        let mut df = vec![0.0; steps * n_out];
+        let mut plain = plain.then(|| vec![0.0; steps * n_out]);
+        let count = self.traces.len();
+        let all_pairs = count <= ALL_PAIRS_LIMIT;
+        for a in 0..count {
+            for b in a + 1..count {
+                if !all_pairs && is_axis[a] && is_axis[b] {
+                    continue;
+                }
+                if is_designed[a] && is_designed[b] {
+                    continue;
+                }
+                let both_plain = !is_designed[a] && !is_designed[b];
+                let cheb = starts[a]
+                    .iter()
+                    .zip(starts[b])
+                    .zip(rho)
+                    .map(|((xa, xb), r)| (xa - xb).abs() / r)
+                    .fold(0.0, f64::max)
+                    + DIST_EPS;
+                let inv = 1.0 / cheb;
+                for k in 1..steps {
+                    let (ra, rb) = (self.row(a, k), self.row(b, k));
+                    for (j, (xa, xb)) in ra.iter().zip(rb).enumerate() {
+                        let v = (xa - xb).abs() * inv;
+                        let d = &mut df[k * n_out + j];
+                        if v > *d {
+                            *d = v;
+                        }
+                        if let (true, Some(pl)) = (both_plain, plain.as_mut()) {
+                            let d = &mut pl[k * n_out + j];
+                            if v > *d {
+                                *d = v;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        (df, plain)
+    }
+
+    /// Half the spread of each pair `(p, m)` of traces, summed (flat, `steps × n_out`).
+    fn half_spread(&self, pairs: &mut dyn Iterator<Item = (usize, usize)>) -> Vec<f64> {
+        let n_out = self.n_out;
+        let mut sum = vec![0.0; self.steps * n_out];
+        for (p, m) in pairs {
+            for k in 1..self.steps {
+                let (rp, rm) = (self.row(p, k), self.row(m, k));
+                for ((s, xp), xm) in sum[k * n_out..(k + 1) * n_out].iter_mut().zip(rp).zip(rm) {
+                    *s += 0.5 * (xp - xm).abs();
+                }
+            }
+        }
+        sum
+    }
+
+    /// With designed error sequences: raise `df` to the state's sensitivity
+    /// (its axis pairs, or the `plain` pairwise estimate) plus the error
+    /// sequence's (the largest of the error axis pairs, the designed block
+    /// pairs, and the designed corners' distance from the centre).
+    fn superpose(
+        &self,
+        df: &mut [f64],
+        plain: Option<Vec<f64>>,
+        axis_pairs: &[(usize, usize, usize)],
+        designed: &Designed,
+    ) {
+        let (n, n_out) = (self.n, self.n_out);
+        let sd = designed.state_dims;
+        let state = match plain {
+            Some(pl) => pl,
+            None => self.half_spread(
+                &mut axis_pairs
+                    .iter()
+                    .filter(|&&(d, ..)| d < sd)
+                    .map(|&(_, p, m)| (p, m)),
+            ),
+        };
+        let err_axis = self.half_spread(
+            &mut axis_pairs
+                .iter()
+                .filter(|&&(d, ..)| d >= sd)
+                .map(|&(_, p, m)| (p, m)),
+        );
+        let err_block = self.half_spread(&mut designed.block_pairs.iter().copied());
+        let centre = &self.traces[0];
+        for k in 1..self.steps {
+            for j in 0..n_out {
+                let i = k * n_out + j;
+                let corner = designed
+                    .corners
+                    .iter()
+                    .map(|&c| (self.traces[c][k * n + j] - centre[k * n + j]).abs())
+                    .fold(0.0, f64::max);
+                let err = err_axis[i].max(err_block[i]).max(corner);
+                df[i] = df[i].max(state[i] + err);
+            }
+        }
+    }
+
+    /// Replace `ln(df_j / ρ_j)` by its upper convex hull over time (from
+    /// `t_1` for a dimension of zero initial radius).
+    fn fit_piecewise_exp(&self, df: &mut [f64], rho: &[f64], radii: &[f64]) {
+        let (steps, n_out) = (self.steps, self.n_out);
+        let times: Vec<f64> = (0..steps).map(|k| k as f64).collect();
+        let mut col = vec![0.0; steps];
+        for j in 0..n_out {
+            for k in 0..steps {
+                col[k] = (df[k * n_out + j] / rho[j]).max(SENS_FLOOR).ln();
+            }
+            let start = if radii[j] > 0.0 { 0 } else { 1 };
+            let fitted = upper_hull_eval(&times[start..], &col[start..]);
+            for (k, y) in fitted.into_iter().enumerate() {
+                df[(k + start) * n_out + j] = rho[j] * y.exp();
+            }
+        }
+    }
+}
+
+/// Evaluate the upper convex hull of the points `(x_k, y_k)` (x increasing) at every `x_k`.
+fn upper_hull_eval(x: &[f64], y: &[f64]) -> Vec<f64> {
+    let mut hull: Vec<usize> = Vec::with_capacity(x.len());
+    for k in 0..x.len() {
+        while hull.len() >= 2 {
+            let (a, b) = (hull[hull.len() - 2], hull[hull.len() - 1]);
+            // Drop b when it lies on or below the segment a → k.
+            let cross = (x[b] - x[a]) * (y[k] - y[a]) - (y[b] - y[a]) * (x[k] - x[a]);
+            if cross >= 0.0 {
+                hull.pop();
+            } else {
+                break;
+            }
+        }
+        hull.push(k);
+    }
+    let mut out = vec![0.0; x.len()];
+    for w in hull.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let slope = (y[b] - y[a]) / (x[b] - x[a]);
+        for k in a..=b {
+            out[k] = (y[a] + slope * (x[k] - x[a])).max(y[k]);
+        }
+    }
+    if hull.len() == 1 {
+        out[0] = y[0];
+    }
+    out
+}
+
+/// Tube boxes (flat lo/hi, `(steps − 1) × n_out`) of the first `n_out`
+/// dimensions, from the centre trace, the bloat and all sampled traces.
+pub fn boxes(traces: &[Vec<f64>], df: &[f64], n: usize, n_out: usize) -> (Vec<f64>, Vec<f64>) {
+    let steps = traces[0].len() / n;
+    let (plo, phi) = instants(traces, df, n, n_out, 0..steps);
+    let mut lo = vec![0.0; (steps - 1) * n_out];
+    let mut hi = vec![0.0; (steps - 1) * n_out];
+    for k in 0..steps - 1 {
+        for j in 0..n_out {
+            let (a, b) = (k * n_out + j, (k + 1) * n_out + j);
+            lo[a] = plo[a].min(plo[b]);
+            hi[a] = phi[a].max(phi[b]);
+        }
+    }
+    (lo, hi)
+}
+
+/// Hulls of `c ± df` and every trace at the grid instants `range` (flat, `n_out` per instant).
+fn instants(
+    traces: &[Vec<f64>],
+    df: &[f64],
+    n: usize,
+    n_out: usize,
+    range: std::ops::Range<usize>,
+) -> (Vec<f64>, Vec<f64>) {
+    let c = &traces[0];
+    let mut lo = Vec::with_capacity(range.len() * n_out);
+    let mut hi = Vec::with_capacity(range.len() * n_out);
+    for k in range {
+        for j in 0..n_out {
+            let (x, d) = (c[k * n + j], df[k * n_out + j]);
+            let (mut l, mut h) = (x - d, x + d);
+            for tr in &traces[1..] {
+                l = l.min(tr[k * n + j]);
+                h = h.max(tr[k * n + j]);
+            }
+            lo.push(l);
+            hi.push(h);
+        }
+    }
+    (lo, hi)
+}
+
+/// The box at the last grid instant (the set reached at the end) of the first `n_out` dimensions.
+pub fn end_box(traces: &[Vec<f64>], df: &[f64], n: usize, n_out: usize) -> (Vec<f64>, Vec<f64>) {
+    let steps = traces[0].len() / n;
+    instants(traces, df, n, n_out, steps - 1..steps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::BoxN;
+    use crate::reach::dryvr::{sample_plan, Bloat, DryvrOptions};
+
+    #[test]
+    fn upper_hull_bounds_points() {
+        let x: Vec<f64> = (0..8).map(|k| k as f64).collect();
+        let y = [0.0, -1.0, 0.5, -2.0, 0.2, 1.0, -0.3, 0.0];
+        let h = upper_hull_eval(&x, &y);
+        for k in 0..8 {
+            assert!(h[k] >= y[k] - 1e-12, "{k}: {} < {}", h[k], y[k]);
+        }
+        // Hull vertices are the data there.
+        assert_eq!(h[0], 0.0);
+        assert_eq!(h[5], 1.0);
+        // Concave: second differences are <= 0.
+        for k in 1..7 {
+            assert!(h[k + 1] - 2.0 * h[k] + h[k - 1] <= 1e-12);
+        }
+    }
+
+    #[test]
+    fn linear_coupling_is_exact_with_axis_samples() {
+        // x1(t) = x1(0) + t x2(0), x2 constant: 2 dims, 2 grid points (t = 0, 5).
+        let init = BoxN::from_bounds(&[("a", -0.4, 0.4), ("b", -0.4, 0.4)]).unwrap();
+        let opts = DryvrOptions {
+            random_samples: 0,
+            corner_limit: 0,
+            bloat: Bloat::Pointwise,
+            ..DryvrOptions::default()
+        };
+        let mut rng = crate::geom::rng_for(0, 0);
+        let plan = sample_plan(&init, &opts, &mut rng);
+        let traces: Vec<Vec<f64>> = plan
+            .points
+            .iter()
+            .map(|p| vec![p[0], p[1], p[0] + 5.0 * p[1], p[1]])
+            .collect();
+        let df = bloat(&traces, 2, 2, &init.radius(), &plan.axis_pairs, &opts);
+        assert!((df[2] - 2.4).abs() < 1e-9, "{df:?}");
+        assert!((df[3] - 0.4).abs() < 1e-9);
+    }
+
+    #[test]
+    fn interval_box_covers_both_endpoints() {
+        // One dimension, growing linearly: the box over [t_k, t_k+1] must hold
+        // c ± df at both ends, not only at the later one.
+        let init = BoxN::from_bounds(&[("a", -1.0, 1.0)]).unwrap();
+        let opts = DryvrOptions {
+            bloat: Bloat::Pointwise,
+            ..DryvrOptions::default()
+        };
+        let plan = sample_plan(&init, &opts, &mut crate::geom::rng_for(1, 0));
+        // x(t_k) = x0 * (3 - k): shrinking spread, so the earlier end is the wider one.
+        let traces: Vec<Vec<f64>> = plan
+            .points
+            .iter()
+            .map(|p| (0..3).map(|k| p[0] * (3 - k) as f64).collect())
+            .collect();
+        let df = bloat(&traces, 1, 1, &init.radius(), &plan.axis_pairs, &opts);
+        let (lo, hi) = boxes(&traces, &df, 1, 1);
+        assert!(
+            (df[1] - 2.0).abs() < 1e-9 && (df[2] - 1.0).abs() < 1e-9,
+            "{df:?}"
+        );
+        assert!(
+            lo[1] <= -2.0 + 1e-9 && hi[1] >= 2.0 - 1e-9,
+            "box 1 must hold t_1's bloat: [{}, {}]",
+            lo[1],
+            hi[1]
+        );
+    }
+
+    #[test]
+    fn zero_width_dimension_is_bloated_by_the_others() {
+        // a(t) = a0 + t b0 with a0 fixed at 0, b0 in [-1, 1].
+        let init = BoxN::from_bounds(&[("a", 0.0, 0.0), ("b", -1.0, 1.0)]).unwrap();
+        for bloat_kind in [Bloat::Pointwise, Bloat::PiecewiseExp] {
+            let opts = DryvrOptions {
+                bloat: bloat_kind,
+                ..DryvrOptions::default()
+            };
+            let plan = sample_plan(&init, &opts, &mut crate::geom::rng_for(2, 0));
+            let traces: Vec<Vec<f64>> = plan
+                .points
+                .iter()
+                .map(|p| {
+                    (0..5)
+                        .flat_map(|k| [p[0] + k as f64 * p[1], p[1]])
+                        .collect()
+                })
+                .collect();
+            let df = bloat(&traces, 2, 2, &init.radius(), &plan.axis_pairs, &opts);
+            assert_eq!(df[0], 0.0);
+            for k in 1..5 {
+                assert!(
+                    df[2 * k] >= k as f64 - 1e-9,
+                    "{bloat_kind:?} k={k}: {}",
+                    df[2 * k]
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,101 @@
+//! A tube fitted to the sampled traces of one reach: DryVR's bloat, the
+//! boxes, and each box widened by the sampled excursions between instants.
+
+use super::dryvr::{self, DryvrOptions, SamplePlan};
+use super::sweep::EXCURSION_FACTOR;
+use super::tube::Tube;
+use crate::geom::BoxN;
+
+/// A fitted tube, the grid index of divergence and, without divergence, the
+/// box reached at the last instant.
+pub(super) type Fit = (Tube, Option<usize>, Option<Corners>);
+
+/// A box as its lower and upper corners.
+pub(super) type Corners = (Vec<f64>, Vec<f64>);
+
+/// Widen each of the first `steps` boxes (flat, `n` per box) by the largest
+/// sampled excursion between its instants, times [`EXCURSION_FACTOR`].
+fn widen_by_excursions(
+    lo: &mut [f64],
+    hi: &mut [f64],
+    sweeps: &[Vec<f64>],
+    n: usize,
+    steps: usize,
+) {
+    let mut up = vec![0.0f64; steps * n];
+    let mut down = vec![0.0f64; steps * n];
+    for sw in sweeps {
+        for k in 0..steps.min(sw.len() / (2 * n)) {
+            let row = &sw[2 * n * k..2 * n * (k + 1)];
+            for j in 0..n {
+                up[k * n + j] = up[k * n + j].max(row[j]);
+                down[k * n + j] = down[k * n + j].max(row[n + j]);
+            }
+        }
+    }
+    for i in 0..steps * n {
+        hi[i] += EXCURSION_FACTOR * up[i];
+        lo[i] -= EXCURSION_FACTOR * down[i];
+    }
+}
+
+/// Fit a tube to sampled traces of `n` state values per step (the plan's
+/// points may have more dimensions: observation errors); traces are cut
+/// before the first non-finite value. Also returns the grid index of
+/// divergence and, without divergence, the box reached at the last instant.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn fit(
+    traces: &[Vec<f64>],
+    sweeps: &[Vec<f64>],
+    plan: &SamplePlan,
+    init: &BoxN,
+    n: usize,
+    k0: usize,
+    dt: f64,
+    opts: &DryvrOptions,
+) -> (Tube, Option<usize>, Option<Corners>) {
+    let steps = traces[0].len() / n;
+    let finite_steps = traces
+        .iter()
+        .map(|tr| {
+            tr.chunks(n)
+                .position(|s| s.iter().any(|v| !v.is_finite()))
+                .unwrap_or(steps)
+        })
+        .min()
+        .unwrap_or(steps);
+    let diverged = (finite_steps < steps).then_some(k0 + finite_steps);
+    let mut tube = Tube::empty(k0, dt, n);
+    if finite_steps < 2 {
+        return (tube, diverged, None);
+    }
+    let cut: Vec<Vec<f64>>;
+    let used: &[Vec<f64>] = if finite_steps < steps {
+        cut = traces
+            .iter()
+            .map(|t| t[..finite_steps * n].to_vec())
+            .collect();
+        &cut
+    } else {
+        traces
+    };
+    let starts: Vec<&[f64]> = plan.points.iter().map(Vec::as_slice).collect();
+    let df = dryvr::bloat_designed(
+        used,
+        n,
+        n,
+        &starts,
+        &init.radius(),
+        &plan.axis_pairs,
+        &plan.designed,
+        opts,
+    );
+    let (mut lo, mut hi) = dryvr::boxes(used, &df, n, n);
+    widen_by_excursions(&mut lo, &mut hi, sweeps, n, finite_steps - 1);
+    for k in 0..finite_steps - 1 {
+        let a = k * n;
+        tube.push(&lo[a..a + n], &hi[a..a + n]);
+    }
+    let end = diverged.is_none().then(|| dryvr::end_box(used, &df, n, n));
+    (tube, diverged, end)
+}
