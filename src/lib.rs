@@ -10,18 +10,21 @@
 
 pub mod agents;
 pub mod analysis;
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod contracts;
 pub mod expr;
 pub mod geom;
 pub mod hybrid;
 pub mod numeric;
+pub mod perception;
 pub mod plot;
 pub mod prelude;
 pub mod reach;
 pub mod report;
 pub mod scenario;
 pub mod sensors;
+mod text;
 
 /// The README's examples, run as doctests so they never rot.
 #[cfg(doctest)]

@@ -4,13 +4,13 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 
-use crate::scenario::Loaded;
-use crate::sensors::lab::{
+use crate::perception::lab::{
     drone_camera, drone_pose, image_seed, LabLighting, LabRenderer, LabScene,
 };
-use crate::sensors::render::montage;
+use crate::perception::render::montage;
+use crate::scenario::Loaded;
 
-use super::render::numbers;
+use super::args::numbers;
 
 /// The environment grid of `--grid`: rows of ambient light…
 const GRID_AMBIENT: [f64; 3] = [0.0, -0.5, -1.0];

@@ -7,17 +7,21 @@ use std::sync::Arc;
 use serde_json::Value;
 
 use super::budget::{self, at_most, MAX_REFINEMENTS};
-use super::perception::{perception, perception_sensor, Perception};
-use super::registry::{Params, Registry};
+use super::params::Params;
+use super::perception::{perception, perception_sensor, Learned, Perception};
+use super::registry::Registry;
 use super::spec::{
     AgentFile, IntegratorFile, OneOrMany, RequirementFile, ScenarioFile, SensorFile, VerifyFile,
 };
+use super::values::{interval_of, state_box};
 use crate::agents::{
     Agent, ExprAgent, ExprAgentSpec, ExprControlSpec, ExprModeSpec, ExprTransitionSpec,
 };
 use crate::analysis::{DarepcOptions, FalsifyOptions, SimulateOptions, VerifyOptions};
+use crate::contracts::ContractError;
+use crate::contracts::ContractSensor;
 use crate::expr::{Bound, Expr};
-use crate::geom::{BoxN, Interval};
+use crate::geom::BoxN;
 use crate::hybrid::{AgentSpec, Layout, Scenario, ScenarioError};
 use crate::reach::{Bloat, Integrator, Requirement, RequirementItem, TimedBox};
 use crate::report::PlotHint;
@@ -42,6 +46,36 @@ pub struct Loaded {
     pub perception: Option<Perception>,
     /// DaRePC settings (with the `verify` section's reach method).
     pub darepc: DarepcOptions,
+    /// The agent whose `contract` sensor has no file: its contract is
+    /// learned by [`Loaded::learn_contract`] (until then the sensor is a
+    /// [`PendingContract`](crate::sensors::PendingContract)).
+    pub contract_to_learn: Option<usize>,
+}
+
+impl Loaded {
+    /// Learn the contract of a `contract` sensor without a file (drawing the
+    /// perception data with `progress`, one call per observation) and put it
+    /// in the scenario; `None` when no sensor waits for one.
+    pub fn learn_contract(
+        &mut self,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Option<Learned>, ContractError> {
+        let Some(i) = self.contract_to_learn else {
+            return Ok(None);
+        };
+        let p = self
+            .perception
+            .as_ref()
+            .filter(|p| p.agent == i)
+            .ok_or_else(|| {
+                ContractError::invalid("contract", "no perception for the contract sensor")
+            })?;
+        let learned = p.learn(&self.scenario, progress)?;
+        self.scenario.agents[i].sensor =
+            Arc::new(ContractSensor::new(Arc::new(learned.contract.clone())));
+        self.contract_to_learn = None;
+        Ok(Some(learned))
+    }
 }
 
 fn bad(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
@@ -100,7 +134,7 @@ pub fn build(
         b.build()
     };
     // Every count the file asks for, against the grid and the memory it
-    // needs, before anything runs (a contract sensor learns while loading).
+    // needs, before anything runs (a contract to learn is drawn later, by `Loaded::learn_contract`).
     let verify = verify_options(&file.verify)?;
     if file.simulate.runs == 0 {
         return Err(bad("simulate.runs", "must be at least 1"));
@@ -118,12 +152,13 @@ pub fn build(
         }
     }
     // Sensors that need the perception replace the ideal placeholders.
-    let placeholders = specs.clone();
+    let mut contract_to_learn = None;
     for (i, a) in file.agents.iter().enumerate() {
         if let Some(sf) = &a.sensor {
-            let scn = || assemble(placeholders.clone());
-            if let Some(s) = perception_sensor(sf, i, &states[i], perception.as_ref(), &scn, base)?
-            {
+            if let Some(s) = perception_sensor(sf, i, &states[i], perception.as_ref(), base)? {
+                if sf.kind == "contract" && sf.path.is_none() {
+                    contract_to_learn = Some(i);
+                }
                 specs[i].sensor = s;
             }
         }
@@ -150,6 +185,7 @@ pub fn build(
         falsify: file.falsify,
         plot: file.plot,
         perception,
+        contract_to_learn,
     })
 }
 
@@ -224,7 +260,7 @@ fn darepc_options(
             ));
         }
     }
-    crate::analysis::darepc::EnvGrid::new(&p.environment, &d.cell)
+    crate::contracts::EnvGrid::new(&p.environment, &d.cell)
         .map_err(super::perception::contract_err)?;
     if let Some(list) = &d.refine {
         if let Some(s) = list.iter().find(|s| !p.state_names.contains(s)) {
@@ -369,81 +405,8 @@ fn expr_agent(a: &AgentFile, i: usize) -> Result<ExprAgent, ScenarioError> {
     }
 }
 
-pub(crate) fn interval_of(v: &Value, field: &str) -> Result<Interval, ScenarioError> {
-    let pair = match v {
-        Value::Number(n) => {
-            let x = n.as_f64().unwrap_or(f64::NAN);
-            (x, x)
-        }
-        Value::Array(a) if a.len() > 8 => {
-            return Err(bad(
-                field,
-                format!(
-                    "must be a number or [lo, hi], got a list of {} values",
-                    a.len()
-                ),
-            ))
-        }
-        Value::Array(a) if a.len() == 2 => match (a[0].as_f64(), a[1].as_f64()) {
-            (Some(l), Some(h)) => (l, h),
-            _ => {
-                return Err(bad(
-                    field,
-                    format!("must be [lo, hi] with two numbers, got {}", super::echo(v)),
-                ))
-            }
-        },
-        _ => {
-            return Err(bad(
-                field,
-                format!("must be a number or [lo, hi], got {}", super::echo(v)),
-            ))
-        }
-    };
-    if !(pair.0.is_finite() && pair.1.is_finite()) {
-        return Err(bad(field, "bounds must be finite numbers"));
-    }
-    let iv = Interval::new(pair.0, pair.1).map_err(|e| bad(field, e.to_string()))?;
-    if !iv.is_bounded() {
-        return Err(bad(
-            field,
-            crate::geom::GeomError::Unbounded {
-                lo: iv.lo,
-                hi: iv.hi,
-            }
-            .to_string(),
-        ));
-    }
-    Ok(iv)
-}
-
 fn init_box(a: &AgentFile, i: usize, states: &[String]) -> Result<BoxN, ScenarioError> {
     state_box(&a.init, states, &format!("agents[{i}].init"))
-}
-
-/// A box over every state from `state: [lo, hi]` or `state: value`; errors name `field.state`.
-pub(crate) fn state_box(
-    map: &serde_json::Map<String, Value>,
-    states: &[String],
-    field: &str,
-) -> Result<BoxN, ScenarioError> {
-    if let Some(k) = map.keys().find(|k| !states.contains(k)) {
-        return Err(bad(
-            format!("{field}.{k}"),
-            format!("unknown state (states: {})", states.join(", ")),
-        ));
-    }
-    let mut ivs = Vec::with_capacity(states.len());
-    for s in states {
-        let v = map.get(s).ok_or_else(|| {
-            bad(
-                field,
-                format!("missing state '{s}' (every state needs a value or [lo, hi])"),
-            )
-        })?;
-        ivs.push(interval_of(v, &format!("{field}.{s}"))?);
-    }
-    BoxN::new(states.to_vec(), ivs).map_err(|e| bad(field, e.to_string()))
 }
 
 fn sensor(

@@ -5,11 +5,11 @@ use std::sync::Arc;
 
 use serde_json::Value;
 
-use super::registry::ObserverContext;
+use super::params::ObserverContext;
 use super::ScenarioError;
 use crate::contracts::Observer;
-use crate::sensors::camera::network::{Engine, KeypointNets};
-use crate::sensors::camera::{RunwayCamera, RunwayCameraOptions, ESTIMATED};
+use crate::perception::camera::network::{Engine, KeypointNets};
+use crate::perception::camera::{RunwayCamera, RunwayCameraOptions, ESTIMATED};
 
 /// Build the runway camera from its `params`: `engine` (`tract` or
 /// `onnxruntime`), `models` (a directory with the two ONNX files; default the

@@ -8,6 +8,7 @@
 
 pub mod dataset;
 pub mod keypoint;
+mod net;
 pub mod network;
 mod observer;
 #[cfg(feature = "opencv")]
@@ -18,7 +19,7 @@ pub mod pnp;
 mod render;
 mod scene;
 
-pub use crate::sensors::render::{
+pub use crate::perception::render::{
     montage, noise_seed, CameraPose, Material, PinholeCamera, Polygon,
 };
 pub use observer::{Detection, RunwayCamera, RunwayCameraOptions, ESTIMATED};
