@@ -16,7 +16,7 @@ pub mod contracts;
 pub mod expr;
 pub mod geom;
 pub mod hybrid;
-pub mod numeric;
+pub(crate) mod numeric;
 pub mod perception;
 pub mod plot;
 pub mod prelude;

@@ -11,7 +11,7 @@ use versa::agents::{ArchQuadrotor, ExprAgent, ExprAgentSpec, ExprModeSpec, VanDe
 use versa::analysis::{simulate, verify, SimulateOptions, Verdict, VerifyOptions};
 use versa::geom::BoxN;
 use versa::hybrid::Scenario;
-use versa::reach::{Bloat, DryvrOptions};
+use versa::reach::Bloat;
 
 const RUNS: usize = 1000;
 
@@ -28,12 +28,13 @@ fn check_all_inside(scn: &Scenario, name: &str) -> versa::analysis::VerifyResult
 }
 
 fn check_inside_with(scn: &Scenario, name: &str, bloat: Bloat) -> versa::analysis::VerifyResult {
+    let method = match bloat {
+        Bloat::PiecewiseExp => "dryvr",
+        Bloat::Pointwise => "dryvr-pw",
+    };
     let opts = VerifyOptions {
         max_refinements: 0,
-        dryvr: DryvrOptions {
-            bloat,
-            ..DryvrOptions::default()
-        },
+        method: method.into(),
         ..VerifyOptions::default()
     };
     let res = verify(scn, &opts).unwrap();
@@ -130,10 +131,7 @@ fn linear_tube_matches_analytic_solution() {
     let scn = linear_scenario();
     let opts = VerifyOptions {
         max_refinements: 0,
-        dryvr: DryvrOptions {
-            bloat: Bloat::Pointwise,
-            ..DryvrOptions::default()
-        },
+        method: "dryvr-pw".into(),
         ..VerifyOptions::default()
     };
     let res = verify(&scn, &opts).unwrap();

@@ -107,7 +107,8 @@ fn the_failure_region_is_excluded_and_the_rest_kept() {
         Arc::new(ContractSensor::new(Arc::new(res.contract.clone())));
     for q in &res.partitions {
         assert_eq!(q.verdict, Verdict::Safe);
-        let tree = reach_tree(&with_final, &q.init, &l.darepc.dryvr, 77).unwrap();
+        let method = versa::reach::method(&l.darepc.method, &l.darepc.dryvr).unwrap();
+        let tree = reach_tree(&with_final, &q.init, method.as_ref(), 77).unwrap();
         assert_eq!(tree.check(), Truth::True, "partition {}", q.path);
     }
     // Attack the verdict with perception inside the final contract: from

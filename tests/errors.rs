@@ -985,3 +985,45 @@ mod fuzz {
         }
     }
 }
+
+/// The reach method is chosen by name; an unknown name, or a bloat that
+/// disagrees with the name, is refused by `verify` with the field named.
+#[test]
+fn verify_refuses_an_unknown_method_and_a_bloat_the_name_contradicts() {
+    let scn = base().build().unwrap();
+    let run = |opts: versa::analysis::VerifyOptions| {
+        versa::analysis::verify(&scn, &opts)
+            .unwrap_err()
+            .to_string()
+    };
+    let e = run(versa::analysis::VerifyOptions {
+        method: "taylor".into(),
+        ..Default::default()
+    });
+    assert!(
+        e.contains("method: unknown method 'taylor' (known: dryvr, dryvr-pw)"),
+        "{e}"
+    );
+    let e = run(versa::analysis::VerifyOptions {
+        dryvr: versa::reach::DryvrOptions {
+            bloat: versa::reach::Bloat::Pointwise,
+            ..Default::default()
+        },
+        ..Default::default()
+    });
+    assert!(e.contains("dryvr.bloat") && e.contains("'dryvr-pw'"), "{e}");
+    // The name that agrees is accepted.
+    let ok = versa::analysis::verify(
+        &scn,
+        &versa::analysis::VerifyOptions {
+            method: "dryvr-pw".into(),
+            max_refinements: 0,
+            dryvr: versa::reach::DryvrOptions {
+                bloat: versa::reach::Bloat::Pointwise,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+    );
+    assert!(ok.is_ok(), "{ok:?}");
+}

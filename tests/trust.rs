@@ -292,9 +292,9 @@ fn the_fresh_run_validation_can_fail() {
             random_corners: 0,
             corner_limit: 0,
             axis_samples: true,
-            bloat: versa::reach::Bloat::Pointwise,
             ..versa::reach::DryvrOptions::default()
         },
+        method: "dryvr-pw".into(),
         ..VerifyOptions::default()
     };
     let res = verify(&scn, &opts).unwrap();

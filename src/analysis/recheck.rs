@@ -113,12 +113,13 @@ pub(crate) fn attack(scn: &Scenario, init: &[BoxN], budget: usize, seed: u64) ->
 pub(crate) fn recheck(
     scn: &Scenario,
     init: &[BoxN],
-    dryvr: &DryvrOptions,
+    (method, dryvr): (&str, &DryvrOptions),
     budget: usize,
     seed: u64,
     attack_partly: bool,
 ) -> Result<Recheck, ReachError> {
-    let tree = reach_tree(scn, init, dryvr, seed)?;
+    let method = crate::reach::method(method, dryvr)?;
+    let tree = reach_tree(scn, init, method.as_ref(), seed)?;
     let tubes = match tree.check() {
         Truth::True => Tubes::Hold,
         Truth::False => Tubes::Outside,

@@ -22,7 +22,7 @@ use super::verdict::Verdict;
 use crate::geom::{mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, NodeEnd, ReachTree, Run, Scenario};
 use crate::reach::dryvr::sample_plan;
-use crate::reach::{Bloat, DryvrOptions, Guarantee, ReachError};
+use crate::reach::{DryvrOptions, Guarantee, ReachError, ReachMethod};
 
 pub use super::counterexample::Counterexample;
 pub use super::partition::{points_in_tubes, Partition};
@@ -31,7 +31,10 @@ pub use super::partition::{points_in_tubes, Partition};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct VerifyOptions {
-    /// The DryVR reach method.
+    /// The reach method, by its name in [`reach::METHODS`](crate::reach::METHODS).
+    pub method: String,
+    /// The settings of the sampling (DryVR) methods; a method's own choice
+    /// (e.g. the bloat of `dryvr-pw`) replaces the one given here.
     pub dryvr: DryvrOptions,
     /// Most bisections of the initial set along one path.
     pub max_refinements: usize,
@@ -51,6 +54,7 @@ pub struct VerifyOptions {
 impl Default for VerifyOptions {
     fn default() -> Self {
         VerifyOptions {
+            method: "dryvr".into(),
             dryvr: DryvrOptions::default(),
             max_refinements: 8,
             counterexample_sims: 20,
@@ -64,6 +68,15 @@ impl Default for VerifyOptions {
 impl VerifyOptions {
     /// Check the settings; the message names the bad one.
     pub fn validate(&self) -> Result<(), String> {
+        crate::reach::method(&self.method, &self.dryvr).map_err(|e| format!("method: {e}"))?;
+        let implied = crate::reach::Dryvr(self.dryvr.clone());
+        if self.dryvr.bloat != crate::reach::Bloat::default() && self.method != implied.name() {
+            return Err(format!(
+                "dryvr.bloat: the bloat is chosen by the method name: set method to '{}' (it is '{}')",
+                implied.name(),
+                self.method
+            ));
+        }
         self.dryvr.validate().map_err(|m| format!("dryvr.{m}"))?;
         self.fresh.validate().map_err(|m| format!("fresh.{m}"))
     }
@@ -162,7 +175,14 @@ fn analyse(
         tree,
         tubes,
         attack: first,
-    } = recheck(scn, init, &opts.dryvr, opts.attack_budget, seed, false)?;
+    } = recheck(
+        scn,
+        init,
+        (&opts.method, &opts.dryvr),
+        opts.attack_budget,
+        seed,
+        false,
+    )?;
     if tubes == Tubes::Hold {
         return Ok(held(tree, first, opts));
     }
@@ -492,7 +512,14 @@ impl<'a> Search<'a> {
             let fresh = validate_fresh(scn, &leaves, &self.opts.fresh, mix(scn.seed, 0xF2E5));
             stats.simulations += fresh.runs;
             match fresh.escape {
-                None => guarantee = dryvr_guarantee(&leaves, &self.opts.dryvr, stats.tubes, &fresh),
+                None => {
+                    guarantee = dryvr_guarantee(
+                        &leaves,
+                        (&self.opts.method, &self.opts.dryvr),
+                        stats.tubes,
+                        &fresh,
+                    )
+                }
                 Some(why) => {
                     verdict = Verdict::Unknown;
                     guarantee = Guarantee::None {
@@ -518,7 +545,7 @@ impl<'a> Search<'a> {
 /// The guarantee of a `safe` verdict whose tubes passed the fresh-run validation `fresh`.
 pub(crate) fn dryvr_guarantee(
     leaves: &[Partition],
-    d: &DryvrOptions,
+    (method, d): (&str, &DryvrOptions),
     tubes: usize,
     fresh: &FreshReport,
 ) -> Guarantee {
@@ -528,10 +555,6 @@ pub(crate) fn dryvr_guarantee(
         .min()
         .unwrap_or(0);
     let random = d.random_count();
-    let method = match d.bloat {
-        Bloat::PiecewiseExp => "dryvr",
-        Bloat::Pointwise => "dryvr-pw",
-    };
     let statement = format!(
         "{}; the tubes were built from their own sample simulations (at least {samples} per tube, {random} of them uniformly random) and every box satisfies the requirement",
         fresh.statement()

@@ -78,8 +78,8 @@ enum Command {
     Verify {
         #[command(flatten)]
         common: Common,
-        /// Bloating method.
-        #[arg(long, value_parser = ["dryvr", "dryvr-pw"])]
+        /// Reach method.
+        #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(crate::reach::method_names()))]
         method: Option<String>,
         /// Uniformly random samples per tube.
         #[arg(long)]
@@ -366,7 +366,7 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
             let loaded = load(&common.scenario, registry)?;
             let mut opts = loaded.verify.clone();
             if let Some(m) = method {
-                opts.dryvr.bloat = scenario::method(&m).expect("clap checked the method");
+                opts.method = m;
             }
             if let Some(s) = samples {
                 let max = crate::reach::dryvr::MAX_RANDOM_SAMPLES;

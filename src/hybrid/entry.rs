@@ -4,7 +4,7 @@
 use rayon::prelude::*;
 
 use crate::geom::{mix, BoxN};
-use crate::reach::{ModeReacher, ReachError, Tube};
+use crate::reach::{ClosedLoop, ReachError, ReachMethod, Tube};
 
 /// The union of the tubes reached from `init` at each entry instant
 /// `k0 + d`, `d = 0..=window`.
@@ -26,7 +26,7 @@ pub(super) struct EntryUnion {
 /// one tube per entry instant, box `i` the hull of the tubes of the members
 /// that have entered by then. It ends where the shortest member's tube ends.
 pub(super) fn reach_per_entry(
-    reacher: &ModeReacher<'_>,
+    (method, lp): (&dyn ReachMethod, &ClosedLoop<'_>),
     mode: usize,
     init: &BoxN,
     k0: usize,
@@ -37,7 +37,17 @@ pub(super) fn reach_per_entry(
     let last = window.min(steps.saturating_sub(k0 + 1));
     let reaches: Vec<_> = (0..=last)
         .into_par_iter()
-        .map(|d| reacher.reach(mode, init, k0 + d, steps, mix(seed, d as u64)))
+        .map(|d| {
+            method.reach_mode(
+                lp,
+                mode,
+                init,
+                k0 + d,
+                steps,
+                mix(seed, d as u64),
+                &|_, _| false,
+            )
+        })
         .collect::<Result<_, _>>()?;
     let len = reaches
         .iter()
@@ -46,7 +56,7 @@ pub(super) fn reach_per_entry(
         .min()
         .unwrap_or(0);
     let n = init.dim();
-    let mut tube = Tube::empty(k0, reacher.dt, n);
+    let mut tube = Tube::empty(k0, lp.dt, n);
     let (mut lo, mut hi) = (vec![0.0; n], vec![0.0; n]);
     for i in 0..len {
         lo.fill(f64::INFINITY);

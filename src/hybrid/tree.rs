@@ -37,7 +37,7 @@ use super::scan::{check_requirement, hit_chunks, node_end, reset_hull, scan_guar
 use super::scenario::{BoundTransition, Scenario};
 use crate::expr::Truth;
 use crate::geom::{mix, BoxN, Interval};
-use crate::reach::{BoxPredicate, DryvrOptions, ModeReacher, ReachError, Tube};
+use crate::reach::{BoxPredicate, ClosedLoop, ReachError, ReachMethod, Tube};
 
 struct Pending {
     parent: Option<usize>,
@@ -77,19 +77,19 @@ type Inherited = (Tube, usize, Option<String>);
 pub fn reach_tree(
     scn: &Scenario,
     init: &[BoxN],
-    opts: &DryvrOptions,
+    method: &dyn ReachMethod,
     seed: u64,
 ) -> Result<ReachTree, ReachError> {
     let mut b = Builder {
         scn,
-        opts,
+        method,
         seed,
         time_abstract: scn.time_abstract(),
         tree: ReachTree {
             nodes: Vec::new(),
             incomplete: None,
             samples: usize::MAX,
-            random_samples: opts.random_count(),
+            random_samples: method.random_samples(),
             tubes: 0,
             simulations: 0,
         },
@@ -126,7 +126,7 @@ pub fn reach_tree(
 /// The tree being built and the nodes still to reach.
 struct Builder<'a> {
     scn: &'a Scenario,
-    opts: &'a DryvrOptions,
+    method: &'a dyn ReachMethod,
     seed: u64,
     /// Whether the tree is time-abstract ([`Scenario::time_abstract`]).
     time_abstract: bool,
@@ -273,17 +273,18 @@ impl Builder<'_> {
         let scn = self.scn;
         let steps = scn.steps();
         let spec = &scn.agents[a];
-        let reacher = ModeReacher {
+        let lp = ClosedLoop {
             agent: spec.agent.as_ref(),
             sensor: spec.sensor.as_ref(),
             integrator: scn.integrator,
             dt: scn.dt,
             period_steps: scn.period_steps(a),
-            opts: self.opts,
         };
         let shift_exact = spec.agent.time_invariant() && spec.sensor.time_invariant();
         if p.window == 0 || shift_exact {
-            let r = reacher.reach_until(p.modes[a], &p.init[a], p.k0, steps, agent_seed, until)?;
+            let r = self
+                .method
+                .reach_mode(&lp, p.modes[a], &p.init[a], p.k0, steps, agent_seed, until)?;
             self.tree.tubes += 1;
             self.tree.simulations += r.simulations;
             if r.stopped {
@@ -298,7 +299,13 @@ impl Builder<'_> {
             // later does not follow a shifted copy of an earlier
             // one, so the child is reached from every entry instant.
             let u = reach_per_entry(
-                &reacher, p.modes[a], &p.init[a], p.k0, p.window, steps, agent_seed,
+                (self.method, &lp),
+                p.modes[a],
+                &p.init[a],
+                p.k0,
+                p.window,
+                steps,
+                agent_seed,
             )?;
             self.tree.tubes += u.tubes;
             self.tree.simulations += u.simulations;

@@ -7,6 +7,7 @@ pub mod dryvr;
 mod fit;
 mod guarantee;
 pub mod integrate;
+mod method;
 pub mod requirement;
 pub mod sweep;
 mod tube;
@@ -15,6 +16,9 @@ pub use closed_loop::{BoxPredicate, ModeReach, ModeReacher};
 pub use dryvr::{Bloat, DryvrOptions};
 pub use guarantee::Guarantee;
 pub use integrate::{Integrator, Stepper};
+pub use method::{
+    method, method_names, unknown_method, ClosedLoop, Dryvr, MethodEntry, ReachMethod, METHODS,
+};
 pub use requirement::{BoundRequirement, Requirement, RequirementItem, TimedBox};
 pub use tube::{Tube, TubeBox};
 

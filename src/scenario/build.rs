@@ -23,7 +23,7 @@ use crate::contracts::ContractSensor;
 use crate::expr::{Bound, Expr};
 use crate::geom::BoxN;
 use crate::hybrid::{AgentSpec, Layout, Scenario, ScenarioError};
-use crate::reach::{Bloat, Integrator, Requirement, RequirementItem, TimedBox};
+use crate::reach::{Integrator, Requirement, RequirementItem, TimedBox};
 use crate::report::PlotHint;
 use crate::sensors::{Ideal, NoisyBox, Sensor};
 
@@ -197,6 +197,7 @@ fn darepc_options(
 ) -> Result<DarepcOptions, ScenarioError> {
     let given = section.is_some();
     let mut d = section.unwrap_or_default();
+    d.method = verify.method.clone();
     d.dryvr = verify.dryvr.clone();
     d.attack_budget = verify.attack_budget;
     d.fresh = verify.fresh.clone();
@@ -604,12 +605,10 @@ fn verify_options(v: &VerifyFile) -> Result<VerifyOptions, ScenarioError> {
     }
     let mut o = VerifyOptions::default();
     if let Some(m) = &v.method {
-        o.dryvr.bloat = method(m).ok_or_else(|| {
-            bad(
-                "verify.method",
-                format!("unknown method '{m}' (known: dryvr, dryvr-pw)"),
-            )
-        })?;
+        if !crate::reach::method_names().contains(&m.as_str()) {
+            return Err(bad("verify.method", crate::reach::unknown_method(m)));
+        }
+        o.method = m.clone();
     }
     if let Some(s) = v.samples {
         o.dryvr.random_samples = s;
@@ -658,15 +657,6 @@ fn verify_options(v: &VerifyFile) -> Result<VerifyOptions, ScenarioError> {
         ));
     }
     Ok(o)
-}
-
-/// The bloating of a method name (`dryvr` or `dryvr-pw`).
-pub fn method(name: &str) -> Option<Bloat> {
-    match name {
-        "dryvr" => Some(Bloat::PiecewiseExp),
-        "dryvr-pw" => Some(Bloat::Pointwise),
-        _ => None,
-    }
 }
 
 /// The `integrator` section; errors name its keys.

@@ -14,7 +14,7 @@ mod runway;
 pub mod spec;
 mod values;
 
-pub use build::{method, Loaded};
+pub use build::Loaded;
 pub use params::{AgentFactory, ObserverContext, ObserverFactory, Params};
 pub use perception::{ContractSetup, Learned, Perception};
 pub use registry::Registry;

@@ -67,7 +67,14 @@ pub(super) fn analyse(
 ) -> Outcome {
     let s = with_contract(scn, perception, contract);
     let seed = partition_seed(scn, &p.path);
-    let checked = recheck(&s, &p.init, &opts.dryvr, opts.attack_budget, seed, true);
+    let checked = recheck(
+        &s,
+        &p.init,
+        (&opts.method, &opts.dryvr),
+        opts.attack_budget,
+        seed,
+        true,
+    );
     let Recheck {
         tree,
         tubes,

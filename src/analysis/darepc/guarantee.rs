@@ -61,7 +61,7 @@ pub(super) fn guarantee(
                 distribution,
                 statement,
                 ..
-            } = dryvr_guarantee(partitions, &opts.dryvr, tubes, fresh)
+            } = dryvr_guarantee(partitions, (&opts.method, &opts.dryvr), tubes, fresh)
             else {
                 unreachable!("a DryVR guarantee is probabilistic")
             };

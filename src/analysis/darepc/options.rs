@@ -26,7 +26,10 @@ pub struct DarepcOptions {
     pub validation: usize,
     /// Simulations with the real observer that validate the result.
     pub runs: ValidationOptions,
-    /// The reach method (the scenario's `verify` settings).
+    /// The reach method's name (the scenario's `verify.method`).
+    #[serde(skip, default = "dryvr_name")]
+    pub method: String,
+    /// The sampling settings (the scenario's `verify` settings).
     #[serde(skip)]
     pub dryvr: DryvrOptions,
     /// Simulations of the adversarial search (initial states and observation
@@ -48,6 +51,7 @@ impl Default for DarepcOptions {
             samples: None,
             validation: 5000,
             runs: ValidationOptions::default(),
+            method: dryvr_name(),
             dryvr: DryvrOptions::default(),
             attack_budget: VerifyOptions::default().attack_budget,
             fresh: FreshRuns::default(),
@@ -119,4 +123,9 @@ impl Hooks<'_> {
             tick: &|_| {},
         }
     }
+}
+
+/// The default reach method.
+fn dryvr_name() -> String {
+    "dryvr".into()
 }

@@ -55,7 +55,7 @@
 //! single-threaded.
 //!
 //! The generic numerics (equilibration, QR, the interior-point LP solver)
-//! are in [`crate::numeric`]; this module states the regressions on top of
+//! are in `crate::numeric`; this module states the regressions on top of
 //! them and holds the Portnoy–Koenker preprocessing.
 
 mod preprocess;

@@ -17,7 +17,9 @@ pub enum Bloat {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DryvrOptions {
-    /// Bloating function.
+    /// Bloating function. An analysis takes it from its method's name
+    /// (`dryvr`: piecewise exponential, `dryvr-pw`: pointwise); it is read
+    /// as given only by a [`ModeReacher`](crate::reach::ModeReacher) used directly.
     pub bloat: Bloat,
     /// Uniformly random initial points (besides the centre and axis points).
     pub random_samples: usize,

@@ -49,7 +49,7 @@
 //!   they stop changing.
 //!
 //! The generic pieces (Gaussian elimination, normal-equation least squares,
-//! the Jacobi SVD, SplitMix64) are in [`crate::numeric`].
+//! the Jacobi SVD, SplitMix64) are in `crate::numeric`.
 //!
 //! # Limits
 //!

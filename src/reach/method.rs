@@ -1,0 +1,168 @@
+//! Reach methods: what computes one agent's tube in one mode, and the one
+//! table of their names.
+//!
+//! The reach tree ([`crate::hybrid::reach_tree`]) asks a [`ReachMethod`] for
+//! every tube; guards, resets, transitions and the requirement are checked on
+//! the tubes the method returns, the same way for every method. A new method
+//! is one file implementing the trait plus one row of [`METHODS`]: the
+//! scenario key `verify.method`, the CLI's `--method` and the error messages
+//! all read the table.
+
+use std::fmt;
+
+use super::closed_loop::{BoxPredicate, ModeReach, ModeReacher};
+use super::dryvr::{Bloat, DryvrOptions};
+use super::integrate::Integrator;
+use super::ReachError;
+use crate::agents::Agent;
+use crate::geom::BoxN;
+use crate::sensors::Sensor;
+
+/// One agent's sampled-data closed loop in one analysis: what a method reaches.
+#[derive(Clone, Copy)]
+pub struct ClosedLoop<'a> {
+    /// The agent.
+    pub agent: &'a dyn Agent,
+    /// Its sensor.
+    pub sensor: &'a dyn Sensor,
+    /// Integrator for continuous plants.
+    pub integrator: Integrator,
+    /// Analysis grid step.
+    pub dt: f64,
+    /// Control period in grid steps (≥ 1).
+    pub period_steps: usize,
+}
+
+/// A way of computing the tube of one agent in one mode.
+pub trait ReachMethod: Send + Sync + fmt::Debug {
+    /// The name in scenario files, `--method` and guarantees.
+    fn name(&self) -> &'static str;
+
+    /// Uniformly random sample simulations per tube (0 for a method that
+    /// does not sample).
+    fn random_samples(&self) -> usize;
+
+    /// The tube of `mode` of `lp` from the box `init` at grid index `k0` to
+    /// `k_end` (seeded `seed`). A method may stop after the first box on
+    /// which `until` holds (the reach tree cuts the node there).
+    #[allow(clippy::too_many_arguments)]
+    fn reach_mode(
+        &self,
+        lp: &ClosedLoop<'_>,
+        mode: usize,
+        init: &BoxN,
+        k0: usize,
+        k_end: usize,
+        seed: u64,
+        until: &BoxPredicate<'_>,
+    ) -> Result<ModeReach, ReachError>;
+}
+
+/// DryVR's discrepancy bloating from sample simulations, with its settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dryvr(pub DryvrOptions);
+
+impl ReachMethod for Dryvr {
+    fn name(&self) -> &'static str {
+        match self.0.bloat {
+            Bloat::PiecewiseExp => "dryvr",
+            Bloat::Pointwise => "dryvr-pw",
+        }
+    }
+
+    fn random_samples(&self) -> usize {
+        self.0.random_count()
+    }
+
+    fn reach_mode(
+        &self,
+        lp: &ClosedLoop<'_>,
+        mode: usize,
+        init: &BoxN,
+        k0: usize,
+        k_end: usize,
+        seed: u64,
+        until: &BoxPredicate<'_>,
+    ) -> Result<ModeReach, ReachError> {
+        let reacher = ModeReacher {
+            agent: lp.agent,
+            sensor: lp.sensor,
+            integrator: lp.integrator,
+            dt: lp.dt,
+            period_steps: lp.period_steps,
+            opts: &self.0,
+        };
+        reacher.reach_until(mode, init, k0, k_end, seed, until)
+    }
+}
+
+/// A registered reach method.
+pub struct MethodEntry {
+    /// Its name (`verify.method`, `--method`).
+    pub name: &'static str,
+    /// One line for help texts.
+    pub about: &'static str,
+    /// The method, from the `verify` settings.
+    pub make: fn(&DryvrOptions) -> Box<dyn ReachMethod>,
+}
+
+/// Every reach method, by name.
+pub const METHODS: &[MethodEntry] = &[
+    MethodEntry {
+        name: "dryvr",
+        about: "DryVR discrepancy, bloat fitted as a piecewise exponential (Verse's GLOBAL)",
+        make: |o| {
+            Box::new(Dryvr(DryvrOptions {
+                bloat: Bloat::PiecewiseExp,
+                ..o.clone()
+            }))
+        },
+    },
+    MethodEntry {
+        name: "dryvr-pw",
+        about: "DryVR discrepancy, bloat taken at each instant (Verse's PW)",
+        make: |o| {
+            Box::new(Dryvr(DryvrOptions {
+                bloat: Bloat::Pointwise,
+                ..o.clone()
+            }))
+        },
+    },
+];
+
+/// The method called `name`, made from `settings`; the error lists the known names.
+pub fn method(name: &str, settings: &DryvrOptions) -> Result<Box<dyn ReachMethod>, ReachError> {
+    METHODS
+        .iter()
+        .find(|m| m.name == name)
+        .map(|m| (m.make)(settings))
+        .ok_or_else(|| ReachError::Invalid(unknown_method(name)))
+}
+
+/// The names of every method.
+pub fn method_names() -> Vec<&'static str> {
+    METHODS.iter().map(|m| m.name).collect()
+}
+
+/// "unknown method 'x' (known: …)".
+pub fn unknown_method(name: &str) -> String {
+    format!(
+        "unknown method '{name}' (known: {})",
+        method_names().join(", ")
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_method_is_found_by_its_own_name() {
+        for m in METHODS {
+            let made = method(m.name, &DryvrOptions::default()).unwrap();
+            assert_eq!(made.name(), m.name);
+        }
+        let e = method("taylor", &DryvrOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("known: dryvr, dryvr-pw"), "{e}");
+    }
+}
