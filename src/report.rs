@@ -9,6 +9,7 @@
 //! [`Detail::trace_points`] rows. [`Report::from_json`] reads a file as
 //! untrusted input, with errors that name the path in the file.
 
+mod darepc;
 mod input;
 pub mod json;
 mod records;
@@ -21,6 +22,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Deserializer, Serialize};
 
+pub use darepc::{DarepcRecord, DarepcTiming, RunRecord, RunsRecord};
 pub use input::ReportError;
 pub use records::{NodeRecord, PartitionRecord, TreeRecord, TubeRecord};
 pub(crate) use thin::keep_indices as thin_indices;
@@ -166,7 +168,7 @@ pub struct PlotHint {
 pub struct Report {
     /// Versa's version.
     pub versa_version: String,
-    /// `simulate`, `verify` or `falsify`.
+    /// `simulate`, `verify`, `falsify` or `darepc`.
     pub analysis: String,
     /// Where it came from.
     pub scenario: ScenarioInfo,
@@ -200,6 +202,9 @@ pub struct Report {
     /// `falsify` details.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub falsify: Option<FalsifyResult>,
+    /// `darepc` details: Ẽ, the contract, the steps, the validation runs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub darepc: Option<Box<DarepcRecord>>,
 }
 
 /// FNV-1a 64-bit hash, hex.
@@ -276,6 +281,7 @@ impl Report {
             counterexample: None,
             verify_stats: None,
             falsify: None,
+            darepc: None,
         }
     }
 
@@ -375,6 +381,11 @@ impl Report {
                 std::iter::once(&mut f.best_run)
                     .chain(f.counterexample.iter_mut().map(|c| &mut c.run))
             }),
+        );
+        let runs = runs.chain(
+            (self.darepc.iter_mut())
+                .flat_map(|d| d.counterexample.iter_mut())
+                .flat_map(|c| c.run.iter_mut().map(|c| &mut c.run)),
         );
         for run in runs {
             compact_run(run, detail);

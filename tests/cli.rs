@@ -717,15 +717,16 @@ fn darepc_writes_its_result_caches_its_data_and_refuses_a_scenario_without_obser
     }
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("result.json")).unwrap()).unwrap();
-    assert_eq!(r["result"]["verdict"], "safe");
-    assert_eq!(r["result"]["guarantee"]["kind"], "probabilistic");
-    assert_eq!(r["timing"]["data"], "sampled");
-    let kept = r["result"]["environment"]["kept"].as_u64().unwrap();
+    assert_eq!(r["analysis"], "darepc");
+    assert_eq!(r["verdict"], "safe");
+    assert_eq!(r["guarantee"]["kind"], "probabilistic");
+    assert_eq!(r["darepc"]["timing"]["data"], "sampled");
+    let kept = r["darepc"]["environment"]["kept"].as_u64().unwrap();
     assert!(kept > 0 && kept < 70, "{kept} cells kept");
     // Its tubes are stored as verify's are: 1200 grid boxes merged to at most 300.
     assert_eq!(r["detail"]["tube_boxes"], 300);
     let parts: Vec<versa::report::PartitionRecord> =
-        serde_json::from_value(r["result"]["partitions"].clone()).unwrap();
+        serde_json::from_value(r["partitions"].clone()).unwrap();
     let tubes: Vec<&versa::report::TubeRecord> = parts
         .iter()
         .filter_map(|p| p.tree.as_ref())
@@ -742,13 +743,44 @@ fn darepc_writes_its_result_caches_its_data_and_refuses_a_scenario_without_obser
         assert_eq!(t.merged_from, Some(1200));
     }
     assert!(versa::contracts::Contract::load(&d.join("contract.json")).is_ok());
+    // It is a report like any other: read back, its validation runs are its
+    // traces, and `versa plot` redraws the figure DaRePC wrote.
+    let text = std::fs::read_to_string(d.join("result.json")).unwrap();
+    let report = versa::report::Report::from_json(&text).unwrap();
+    let runs = report.darepc.as_ref().unwrap().runs.as_ref().unwrap();
+    assert_eq!(runs.inside.len(), 3);
+    for rec in &runs.inside {
+        let trace = report.traces.iter().find(|t| t.run == rec.run).unwrap();
+        assert_eq!(trace.satisfied, rec.satisfied);
+    }
+    let svg = d.join("replot.svg");
+    let o = versa(&[
+        "plot",
+        d.join("result.json").to_str().unwrap(),
+        "--x",
+        "plane.x",
+        "--y",
+        "plane.z",
+        "--out",
+        svg.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(&svg).unwrap(),
+        std::fs::read_to_string(d.join("tubes-plane_x-plane_z.svg")).unwrap()
+    );
     // A second run reuses the samples and gives the same contract.
     let o = versa(&args);
     assert_eq!(o.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&o.stdout).contains("from the cache"));
     let r2: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("result.json")).unwrap()).unwrap();
-    assert_eq!(r["result"]["contract"], r2["result"]["contract"]);
+    assert_eq!(r["darepc"]["contract"], r2["darepc"]["contract"]);
     // Bad input: no observer, a zero sample count.
     let o = versa(&[
         "darepc",

@@ -10,12 +10,12 @@ use serde::{Deserialize, Serialize};
 use crate::analysis::darepc::{
     convergence, darepc, validate_runs, DarepcResult, Hooks, Validation,
 };
-use crate::analysis::{Verdict, VerifyResult, VerifyStats};
+use crate::analysis::Verdict;
 use crate::contracts::Dataset;
 use crate::plot::{self, PlotOptions};
 use crate::reach::RequirementItem;
-use crate::report::{compact_run, Detail, PartitionRecord};
 use crate::report::{fnv1a_hex, Report};
+use crate::report::{DarepcTiming, Detail};
 use crate::scenario::Registry;
 
 use super::{load_only, progress, sanitize};
@@ -29,83 +29,6 @@ struct CacheKey {
     binary_hash: String,
     samples: usize,
     seed: u64,
-}
-
-/// The result file: the analysis, its validation and the timing.
-#[derive(Serialize)]
-struct DarepcFile<'a> {
-    scenario: String,
-    scenario_hash: String,
-    result: StoredResult<'a>,
-    validation: Option<Validation>,
-    timing: Timing,
-    /// What the file keeps of the tubes and traces.
-    detail: Detail,
-}
-
-/// A [`DarepcResult`] as the file stores it: its tubes as [`PartitionRecord`]s
-/// (merged to the file's detail), the rest as it is.
-#[derive(Serialize)]
-struct StoredResult<'a> {
-    verdict: &'a Verdict,
-    guarantee: &'a crate::reach::Guarantee,
-    environment: &'a crate::analysis::darepc::EnvironmentResult,
-    contract: &'a crate::contracts::Contract,
-    training: &'a crate::contracts::Conformance,
-    validation: &'a crate::contracts::Conformance,
-    partitions: Vec<PartitionRecord>,
-    counterexample: &'a Option<crate::analysis::darepc::SetCounterexample>,
-    steps: &'a [crate::analysis::darepc::Step],
-    stats: &'a crate::analysis::darepc::DarepcStats,
-}
-
-impl<'a> StoredResult<'a> {
-    fn new(res: &'a DarepcResult, detail: Detail) -> StoredResult<'a> {
-        // Destructured in full: a new field of `DarepcResult` must be placed here.
-        let DarepcResult {
-            verdict,
-            guarantee,
-            environment,
-            contract,
-            training,
-            validation,
-            partitions,
-            counterexample,
-            steps,
-            stats,
-        } = res;
-        StoredResult {
-            verdict,
-            guarantee,
-            environment,
-            contract,
-            training,
-            validation,
-            partitions: PartitionRecord::stored(partitions, detail.tube_boxes),
-            counterexample,
-            steps,
-            stats,
-        }
-    }
-}
-
-/// The validation with its runs' traces bounded as `detail` says.
-fn stored_validation(v: &Validation, detail: Detail) -> Validation {
-    let mut v = v.clone();
-    for r in v.inside.iter_mut().chain(v.outside.iter_mut()) {
-        compact_run(&mut r.run, detail);
-    }
-    v
-}
-
-#[derive(Clone, Copy, Serialize)]
-struct Timing {
-    sampling_s: f64,
-    analysis_s: f64,
-    validation_runs_s: f64,
-    total_s: f64,
-    /// Where the samples came from: `sampled`, `cache` or `file`.
-    data: &'static str,
 }
 
 /// Settings from the command line.
@@ -260,23 +183,21 @@ pub fn run(f: Flags, registry: &Registry) -> Result<Option<Verdict>> {
         })
     });
     let validation_runs_s = t.elapsed().as_secs_f64();
-    let timing = Timing {
+    let timing = DarepcTiming {
         sampling_s,
         analysis_s,
         validation_runs_s,
         total_s: t0.elapsed().as_secs_f64(),
-        data: source,
+        data: source.into(),
     };
-    let written = write(
-        &f.scenario,
-        &dir,
-        &loaded,
-        &res,
-        validation.as_ref(),
-        timing,
-        &hash,
-        f.detail,
-    )?;
+    let mut report = Report::from_darepc(&loaded.scenario, &res, validation.as_ref(), timing);
+    report.scenario.file = Some(f.scenario.display().to_string());
+    report.scenario.file_hash = Some(hash);
+    report.plot = loaded.plot.clone();
+    // The file and the figures show the same (compacted) report.
+    report.compact(f.detail);
+    let written = write(&dir, &loaded, &res, &report)?;
+    let timing = &report.darepc.as_ref().expect("a DaRePC report").timing;
     summary(&res, validation.as_ref(), timing, &written);
     Ok(Some(res.verdict))
 }
@@ -396,29 +317,16 @@ fn sampling_hash(text: &[u8]) -> String {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+/// Write result.json, the contract and the figures of `report`.
 fn write(
-    scenario: &Path,
     dir: &Path,
     loaded: &crate::scenario::Loaded,
     res: &DarepcResult,
-    validation: Option<&Validation>,
-    timing: Timing,
-    hash: &str,
-    detail: Detail,
+    report: &Report,
 ) -> Result<Vec<PathBuf>> {
-    let file = DarepcFile {
-        scenario: scenario.display().to_string(),
-        scenario_hash: hash.to_string(),
-        result: StoredResult::new(res, detail),
-        validation: validation.map(|v| stored_validation(v, detail)),
-        timing,
-        detail,
-    };
     let mut written = vec![dir.join("result.json"), dir.join("contract.json")];
-    crate::report::json::write_file(&written[0], &file)
+    crate::report::json::write_file(&written[0], report)
         .with_context(|| format!("cannot write {}", written[0].display()))?;
-    drop(file);
     res.contract.save(&written[1])?;
     let env = dir.join("environment.svg");
     let title = format!(
@@ -440,30 +348,8 @@ fn write(
             res.environment.counts.len()
         );
     }
-    // Tubes with the validation runs, through the verify report and its plots.
-    let mut runs: Vec<crate::hybrid::Run> = Vec::new();
-    if let Some(v) = validation {
-        runs.extend(v.inside.iter().map(|r| r.run.clone()));
-        runs.extend(v.outside.iter().map(|r| r.run.clone()));
-    }
-    let as_verify = VerifyResult {
-        verdict: res.verdict,
-        guarantee: res.guarantee.clone(),
-        partitions: res.partitions.clone(),
-        counterexample: res.counterexample.as_ref().and_then(|c| c.run.clone()),
-        stats: VerifyStats {
-            partitions: res.partitions.len(),
-            refinements: res.stats.refine_state,
-            wall_time_s: res.stats.wall_time_s,
-            ..VerifyStats::default()
-        },
-    };
-    let mut report = Report::from_verify(&loaded.scenario, as_verify, &runs);
-    report.analysis = "darepc".into();
-    report.plot = loaded.plot.clone();
-    // The figures show what the file keeps.
-    report.compact(detail);
-    let (x, y) = plot::default_axes(&report);
+    // Tubes with the validation runs.
+    let (x, y) = plot::default_axes(report);
     let mut axes = vec![(x.clone(), y.clone())];
     // Each variable a requirement box bounds, over time.
     for item in &loaded.scenario.requirement.items {
@@ -482,7 +368,7 @@ fn write(
     for (x, y) in axes {
         let path = dir.join(format!("tubes-{}-{}.svg", sanitize(&x), sanitize(&y)));
         plot::write_svg(
-            &report,
+            report,
             &PlotOptions {
                 x,
                 y,
@@ -507,7 +393,7 @@ fn fmt_start(init: &[Vec<f64>]) -> String {
     agents.join("; ")
 }
 
-fn summary(res: &DarepcResult, v: Option<&Validation>, t: Timing, written: &[PathBuf]) {
+fn summary(res: &DarepcResult, v: Option<&Validation>, t: &DarepcTiming, written: &[PathBuf]) {
     let s = &res.stats;
     println!("  verdict: {}", res.verdict);
     println!(
@@ -563,7 +449,7 @@ fn summary(res: &DarepcResult, v: Option<&Validation>, t: Timing, written: &[Pat
                 if cx.errors.is_empty() {
                     String::new()
                 } else {
-                    "; its observation errors are in result.json (result.counterexample.run.errors)"
+                    "; its observation errors are in result.json (darepc.counterexample.run.errors)"
                         .to_string()
                 }
             );
@@ -591,7 +477,7 @@ fn summary(res: &DarepcResult, v: Option<&Validation>, t: Timing, written: &[Pat
         "  time: {:.1} s (sampling {:.1} s{}, analysis {:.1} s, validation runs {:.1} s)",
         t.total_s,
         t.sampling_s,
-        match t.data {
+        match t.data.as_str() {
             "cache" => " from the cache",
             "file" => " from the file",
             _ => "",

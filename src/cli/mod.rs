@@ -321,7 +321,7 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
                 .with_context(|| format!("cannot read {}", result.display()))?;
             let svg = plot::plot_result(&text, x.as_deref(), y.as_deref()).map_err(|e| {
                 let hint = if matches!(e, plot::PlotError::Input(_)) && is_darepc_result(&text) {
-                    " (this is a `versa darepc` result: its tube plots are the tubes-*.svg beside it)"
+                    " (a `versa darepc` result written before this version: rerun it, or use the tubes-*.svg beside it)"
                 } else {
                     ""
                 };
