@@ -103,7 +103,7 @@ fn a_stiff_system_under_rk4_is_not_called_unsafe() {
         },
     );
     assert_ne!(sims.verdict, Verdict::Unsafe, "{:?}", sims.guarantee);
-    let f = falsify(&scn, &FalsifyOptions::default());
+    let f = falsify(&scn, &FalsifyOptions::default()).unwrap();
     assert!(f.counterexample.is_none());
     assert!(!f.rejected.is_empty(), "the blow-up is seen and rejected");
 }
@@ -261,7 +261,7 @@ fn the_sample_plan_covers_a_held_bias() {
 #[test]
 fn falsify_searches_the_sensors_errors() {
     let scn = load(BIAS);
-    let res = falsify(&scn, &FalsifyOptions::default());
+    let res = falsify(&scn, &FalsifyOptions::default()).unwrap();
     let c = res.counterexample.expect("a conforming counterexample");
     assert_eq!(c.errors.len(), 1);
     // Without the perception search, uniform noise never holds a bias.
@@ -271,8 +271,22 @@ fn falsify_searches_the_sensors_errors() {
             perception: false,
             ..FalsifyOptions::default()
         },
-    );
+    )
+    .unwrap();
     assert!(blind.counterexample.is_none());
+    // A search of no runs is refused by name, not run.
+    let e = falsify(
+        &scn,
+        &FalsifyOptions {
+            budget: 0,
+            ..FalsifyOptions::default()
+        },
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("falsify.budget must be at least 1"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -35,7 +35,7 @@ use super::verdict::Verdict;
 use crate::geom::{halton, mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, Run, Scenario};
 use crate::reach::adversary::sign_patterns;
-use crate::reach::Guarantee;
+use crate::reach::{Guarantee, ReachError};
 use crate::sensors::{scriptable_dims, ErrorScript, Scripted};
 
 pub use super::counterexample::AgentErrors;
@@ -291,9 +291,10 @@ impl Space {
 /// let c = res.counterexample.expect("a violating run");
 /// assert!(c.run.traces[0].points[0][1] >= 1.05);
 /// ```
-pub fn falsify(scn: &Scenario, opts: &FalsifyOptions) -> FalsifyResult {
-    let seed = opts.seed.unwrap_or(scn.seed);
-    falsify_in(scn, &scn.init_boxes(), opts, seed)
+///
+/// Fails, naming the setting, when `opts` is invalid ([`FalsifyOptions::validate`]).
+pub fn falsify(scn: &Scenario, opts: &FalsifyOptions) -> Result<FalsifyResult, ReachError> {
+    falsify_in(scn, &scn.init_boxes(), opts, opts.seed.unwrap_or(scn.seed))
 }
 
 /// [`falsify`] over the initial boxes `init` (one per agent), e.g. one
@@ -303,7 +304,9 @@ pub fn falsify_in(
     init: &[BoxN],
     opts: &FalsifyOptions,
     seed: u64,
-) -> FalsifyResult {
+) -> Result<FalsifyResult, ReachError> {
+    opts.validate()
+        .map_err(|m| ReachError::Invalid(format!("falsify.{m}")))?;
     let start = Instant::now();
     let mut search = Search {
         scn,
@@ -335,7 +338,7 @@ pub fn falsify_in(
     let simulations = search.evaluated.len();
     let (verdict, guarantee, counterexample) =
         conclusion(confirmed, simulations, &best_run, &rejected);
-    FalsifyResult {
+    Ok(FalsifyResult {
         verdict,
         guarantee,
         simulations,
@@ -349,7 +352,7 @@ pub fn falsify_in(
             "search{perception} {n0} Halton points, then cross-entropy generations of {}",
             opts.population
         ),
-    }
+    })
 }
 
 /// The state of one search: the space and every point simulated so far

@@ -88,7 +88,8 @@ pub(crate) fn attack(scn: &Scenario, init: &[BoxN], budget: usize, seed: u64) ->
         budget,
         ..FalsifyOptions::default()
     };
-    let res = falsify_in(scn, init, &opts, mix(seed, 0xA77AC));
+    let res = falsify_in(scn, init, &opts, mix(seed, 0xA77AC))
+        .expect("the attack's settings are the defaults with a budget of at least 1");
     let found = res.counterexample.map(|c| {
         let Guarantee::Sound { basis } = res.guarantee else {
             unreachable!("a confirmed counterexample is sound")

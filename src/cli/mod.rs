@@ -428,7 +428,8 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
                     scenario::budget::falsify(&loaded.scenario, b, "--budget"),
                 )?;
             }
-            let res = progress::spin("falsifying", || falsify(&loaded.scenario, &opts));
+            let res = progress::spin("falsifying", || falsify(&loaded.scenario, &opts))
+                .map_err(|e| anyhow::anyhow!("{}: {e}", common.scenario.display()))?;
             let report = Report::from_falsify(&loaded.scenario, res);
             finish(&common, &loaded, report)?
         }

@@ -30,41 +30,9 @@ pub fn check(path: &Path, l: &Loaded) {
     println!("  requirement: {} item(s)", s.requirement.items.len());
 }
 
-/// A guarantee in one line.
+/// A guarantee in one line (its `Display`).
 pub(crate) fn guarantee(g: &Guarantee) -> String {
-    match g {
-        Guarantee::Sound { basis } => format!("sound: {basis}"),
-        Guarantee::Probabilistic {
-            method,
-            samples,
-            random_samples,
-            epsilon,
-            delta,
-            tubes,
-            fresh_runs,
-            ..
-        } => {
-            let mut s = if *tubes > 0 && *fresh_runs == 0 {
-                format!("probabilistic ({method}), no bound on its error: rests on {tubes} tubes of >= {samples} simulations each ({random_samples} random)")
-            } else if *tubes > 0 {
-                format!("probabilistic ({method}): >= {samples} simulations per tube ({random_samples} random), {tubes} tubes")
-            } else {
-                format!("probabilistic ({method}): {samples} simulations")
-            };
-            if let (Some(e), Some(d)) = (epsilon, delta) {
-                if *tubes > 0 && *fresh_runs > 0 {
-                    s.push_str(&format!(
-                        "; {fresh_runs} fresh runs all inside the tubes: P(a random run leaves them) <= {e} at confidence {} %",
-                        100.0 * (1.0 - d)
-                    ));
-                } else {
-                    s.push_str(&format!(", epsilon {e:.4}, delta {d}"));
-                }
-            }
-            s
-        }
-        Guarantee::None { reason } => format!("none: {reason}"),
-    }
+    g.to_string()
 }
 
 /// What an analysis prints.

@@ -27,6 +27,29 @@ pub enum ScenarioError {
     },
 }
 
+impl From<crate::agents::AgentError> for ScenarioError {
+    /// An agent refused a setting: the field it names (e.g. `modes.fly.flow.x`),
+    /// else `agent` (e.g. an unknown mode).
+    fn from(e: crate::agents::AgentError) -> ScenarioError {
+        let (field, message) = e.field_and_message();
+        invalid(field.unwrap_or_else(|| "agent".into()), message)
+    }
+}
+
+impl From<crate::geom::GeomError> for ScenarioError {
+    /// A box or interval that cannot be built: field `box`.
+    fn from(e: crate::geom::GeomError) -> ScenarioError {
+        invalid("box", e.to_string())
+    }
+}
+
+impl From<crate::expr::ExprError> for ScenarioError {
+    /// An expression (requirement, guard, reset) that does not parse or bind: field `expression`.
+    fn from(e: crate::expr::ExprError) -> ScenarioError {
+        invalid("expression", e.to_string())
+    }
+}
+
 pub(crate) fn invalid(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
     ScenarioError::Invalid {
         field: field.into(),

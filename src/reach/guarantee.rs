@@ -44,3 +44,43 @@ pub enum Guarantee {
         reason: String,
     },
 }
+
+impl std::fmt::Display for Guarantee {
+    /// The guarantee in one line, as `versa` prints it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = match self {
+            Guarantee::Sound { basis } => format!("sound: {basis}"),
+            Guarantee::Probabilistic {
+                method,
+                samples,
+                random_samples,
+                epsilon,
+                delta,
+                tubes,
+                fresh_runs,
+                ..
+            } => {
+                let mut s = if *tubes > 0 && *fresh_runs == 0 {
+                    format!("probabilistic ({method}), no bound on its error: rests on {tubes} tubes of >= {samples} simulations each ({random_samples} random)")
+                } else if *tubes > 0 {
+                    format!("probabilistic ({method}): >= {samples} simulations per tube ({random_samples} random), {tubes} tubes")
+                } else {
+                    format!("probabilistic ({method}): {samples} simulations")
+                };
+                if let (Some(e), Some(d)) = (epsilon, delta) {
+                    if *tubes > 0 && *fresh_runs > 0 {
+                        s.push_str(&format!(
+                            "; {fresh_runs} fresh runs all inside the tubes: P(a random run leaves them) <= {e} at confidence {} %",
+                            100.0 * (1.0 - d)
+                        ));
+                    } else {
+                        s.push_str(&format!(", epsilon {e:.4}, delta {d}"));
+                    }
+                }
+                s
+            }
+            Guarantee::None { reason } => format!("none: {reason}"),
+        };
+        f.write_str(&s)
+    }
+}

@@ -79,6 +79,26 @@ pub enum RequirementError {
 }
 
 impl Requirement {
+    /// `src` holds at every instant (`{"always": src}`), e.g. `"car.x < 30"`.
+    pub fn always(src: &str) -> Result<Requirement, ExprError> {
+        Ok(Requirement {
+            items: vec![RequirementItem::Always(Expr::parse(src)?)],
+        })
+    }
+
+    /// `src` holds at no instant (`{"unsafe": src}`).
+    pub fn never(src: &str) -> Result<Requirement, ExprError> {
+        Ok(Requirement {
+            items: vec![RequirementItem::Unsafe(Expr::parse(src)?)],
+        })
+    }
+
+    /// This requirement and `other`: every item of both.
+    pub fn and(mut self, other: Requirement) -> Requirement {
+        self.items.extend(other.items);
+        self
+    }
+
     /// True when there is nothing to check.
     pub fn is_empty(&self) -> bool {
         self.items.is_empty()

@@ -18,6 +18,14 @@ const MAX_REQUIREMENT_PARTS: usize = 10_000;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum ReportError {
+    /// The file cannot be read.
+    #[error("cannot read {path}: {message}")]
+    Io {
+        /// The file.
+        path: String,
+        /// Why.
+        message: String,
+    },
     /// The file is not JSON of the result schema.
     #[error("{}{message} (line {line}, column {column})", at(path))]
     Parse {
@@ -65,8 +73,17 @@ fn invalid(path: String, message: impl Into<String>) -> ReportError {
 }
 
 impl Report {
-    /// Read a result file's text: parse (errors name their path in the
-    /// file) and [`validate`](Report::validate).
+    /// Read a result file (`result.json`) as untrusted input: parse (errors
+    /// name their path in the file) and [`validate`](Report::validate).
+    pub fn read(path: &std::path::Path) -> Result<Report, ReportError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ReportError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Report::from_json(&text)
+    }
+
+    /// Read a result file's text as untrusted input (see [`Report::read`]).
     pub fn from_json(text: &str) -> Result<Report, ReportError> {
         let mut de = serde_json::Deserializer::from_str(text);
         let report: Report = serde_path_to_error::deserialize(&mut de).map_err(|e| {

@@ -7,6 +7,7 @@
 pub mod budget;
 mod build;
 mod lab;
+mod options;
 mod params;
 mod perception;
 mod registry;

@@ -1,0 +1,233 @@
+//! The analyses' settings from a scenario file's sections (`verify`,
+//! `darepc`, `integrator`), checked with errors that name the key.
+
+use super::budget::{at_most, MAX_REFINEMENTS};
+use super::build::bad;
+use super::perception::Perception;
+use super::spec::{IntegratorFile, VerifyFile};
+use crate::analysis::{DarepcOptions, VerifyOptions};
+use crate::hybrid::{Scenario, ScenarioError};
+use crate::reach::Integrator;
+
+/// The `darepc` section, checked against the perception it needs.
+pub(super) fn darepc_options(
+    section: Option<DarepcOptions>,
+    verify: &VerifyOptions,
+    perception: Option<&Perception>,
+) -> Result<DarepcOptions, ScenarioError> {
+    let given = section.is_some();
+    let mut d = section.unwrap_or_default();
+    d.method = verify.method.clone();
+    d.dryvr = verify.dryvr.clone();
+    d.attack_budget = verify.attack_budget;
+    d.fresh = verify.fresh.clone();
+    if !given {
+        return Ok(d);
+    }
+    let p = perception.ok_or_else(|| {
+        bad(
+            "darepc",
+            "DaRePC needs an agent with an 'observer' and an 'environment'",
+        )
+    })?;
+    if p.setup.is_none() {
+        return Err(bad(
+            "darepc",
+            "DaRePC learns contracts: add 'contract' settings",
+        ));
+    }
+    d.validate().map_err(super::perception::contract_err)?;
+    at_most(
+        "darepc.max_refinements",
+        d.max_refinements,
+        MAX_REFINEMENTS,
+        "each refinement can double the partitions",
+    )?;
+    let max_samples = crate::contracts::MAX_SAMPLES;
+    if let Some(n) = d.samples {
+        at_most("darepc.samples", n, max_samples, "samples drawn")?;
+    }
+    at_most(
+        "darepc.validation",
+        d.validation,
+        max_samples,
+        "samples drawn",
+    )?;
+    // The grid's cell count, in floating point (the grid multiplies the
+    // per-parameter counts as whole numbers, which many parameters overflow).
+    let k = p.environment.dim();
+    if (d.cell.len() == 1 || d.cell.len() == k) && d.cell.iter().all(|s| s.is_finite() && *s > 0.0)
+    {
+        let counts: Vec<f64> = p
+            .environment
+            .bounds
+            .intervals()
+            .iter()
+            .enumerate()
+            .map(|(i, iv)| {
+                let s = d.cell[if d.cell.len() == 1 { 0 } else { i }];
+                ((iv.width() / s) - 1e-9).ceil().max(1.0)
+            })
+            .collect();
+        let total: f64 = counts.iter().product();
+        // (One parameter with too many cells: the grid says which.)
+        if counts.iter().all(|n| *n <= 1000.0) && total > 100_000.0 {
+            return Err(bad(
+                "darepc.cell",
+                format!(
+                    "{} cells in all (at most 100000): use a larger cell size",
+                    crate::geom::num(total)
+                ),
+            ));
+        }
+    }
+    crate::contracts::EnvGrid::new(&p.environment, &d.cell)
+        .map_err(super::perception::contract_err)?;
+    if let Some(list) = &d.refine {
+        if let Some(s) = list.iter().find(|s| !p.state_names.contains(s)) {
+            return Err(bad(
+                "darepc.refine",
+                format!("unknown state '{s}' (states: {})", p.state_names.join(", ")),
+            ));
+        }
+    }
+    Ok(d)
+}
+
+pub(super) fn verify_options(v: &VerifyFile) -> Result<VerifyOptions, ScenarioError> {
+    let max_random = crate::reach::dryvr::MAX_RANDOM_SAMPLES;
+    let caps = [
+        (
+            "verify.samples",
+            v.samples,
+            max_random,
+            "random samples per tube",
+        ),
+        (
+            "verify.max_refinements",
+            v.max_refinements,
+            MAX_REFINEMENTS,
+            "each refinement can double the partitions",
+        ),
+        (
+            "verify.segment_periods",
+            v.segment_periods,
+            Scenario::MAX_STEPS,
+            "no more than the grid has steps",
+        ),
+        (
+            "verify.error_blocks",
+            v.error_blocks,
+            Scenario::MAX_STEPS,
+            "no more than the grid has steps",
+        ),
+        (
+            "verify.random_corners",
+            v.random_corners,
+            max_random,
+            "corner samples per tube",
+        ),
+    ];
+    for (field, n, max, why) in caps {
+        if let Some(n) = n {
+            at_most(field, n, max, why)?;
+        }
+    }
+    let mut o = VerifyOptions::default();
+    if let Some(m) = &v.method {
+        if !crate::reach::method_names().contains(&m.as_str()) {
+            return Err(bad("verify.method", crate::reach::unknown_method(m)));
+        }
+        o.method = m.clone();
+    }
+    if let Some(s) = v.samples {
+        o.dryvr.random_samples = s;
+    }
+    if let Some(a) = v.axis_samples {
+        o.dryvr.axis_samples = a;
+    }
+    if let Some(c) = v.corner_limit {
+        o.dryvr.corner_limit = c;
+    }
+    if let Some(f) = v.factor {
+        o.dryvr.factor = f;
+    }
+    if let Some(m) = v.segment_periods {
+        o.dryvr.segment_periods = m;
+    }
+    o.dryvr.epsilon = v.epsilon;
+    o.dryvr.delta = v.delta;
+    if let Some(m) = v.max_refinements {
+        o.max_refinements = m;
+    }
+    if let Some(c) = v.counterexample_sims {
+        o.counterexample_sims = c;
+    }
+    if let Some(c) = v.random_corners {
+        o.dryvr.random_corners = c;
+    }
+    if let Some(d) = v.designed_errors {
+        o.dryvr.designed_errors = d;
+    }
+    if let Some(b) = v.error_blocks {
+        o.dryvr.error_blocks = b;
+    }
+    if let Some(a) = v.attack_budget {
+        o.attack_budget = a;
+    }
+    if let Some(f) = &v.fresh {
+        o.fresh = f.clone();
+        o.fresh.validate().map_err(|m| bad("verify.fresh", m))?;
+    }
+    o.dryvr.validate().map_err(|m| bad("verify", m))?;
+    if o.dryvr.random_count() == 0 && !o.dryvr.axis_samples {
+        return Err(bad(
+            "verify.samples",
+            "with axis_samples off, at least one random sample is needed",
+        ));
+    }
+    Ok(o)
+}
+
+/// The `integrator` section; errors name its keys.
+pub(super) fn integrator(f: &IntegratorFile) -> Result<Integrator, ScenarioError> {
+    let stray = |k: &str, kind: &str| {
+        bad(
+            format!("integrator.{k}"),
+            format!("the {kind} integrator does not take '{k}'"),
+        )
+    };
+    match f.kind.as_str() {
+        "rk4" => {
+            if f.rtol.is_some() {
+                return Err(stray("rtol", "rk4"));
+            }
+            if f.atol.is_some() {
+                return Err(stray("atol", "rk4"));
+            }
+            Ok(Integrator::Rk4 {
+                substeps: f.substeps.unwrap_or(1),
+            })
+        }
+        "rk45" => {
+            if f.substeps.is_some() {
+                return Err(stray("substeps", "rk45"));
+            }
+            let (rtol, atol) = match Integrator::default() {
+                Integrator::Rk45 { rtol, atol } => (rtol, atol),
+                Integrator::Rk4 { .. } => (1e-8, 1e-10),
+            };
+            Ok(Integrator::Rk45 {
+                rtol: f.rtol.unwrap_or(rtol),
+                atol: f.atol.unwrap_or(atol),
+            })
+        }
+        other => Err(bad(
+            "integrator.kind",
+            format!(
+                "unknown integrator '{}' (known: rk4, rk45)",
+                super::echo(&other)
+            ),
+        )),
+    }
+}

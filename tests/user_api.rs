@@ -1,0 +1,94 @@
+//! The API a new user reaches for, tried as one would: a braking car
+//! written as an expression agent, a requirement in one line, `?` on the
+//! agent's errors, the guarantee printed, the result file read back.
+
+mod common;
+
+use std::sync::Arc;
+
+use common::spec;
+use versa::agents::{mode_index, ExprAgent, ExprAgentSpec, ExprModeSpec};
+use versa::analysis::{verify, Verdict, VerifyOptions};
+use versa::geom::BoxN;
+use versa::hybrid::{Scenario, ScenarioError};
+use versa::reach::Requirement;
+use versa::report::{Report, ReportError};
+
+/// `x' = v, v' = -b`: a car braking from 10 m/s.
+fn car() -> ExprAgentSpec {
+    ExprAgentSpec {
+        states: vec!["x".into(), "v".into()],
+        params: vec![("b".into(), 5.0)],
+        modes: vec![ExprModeSpec {
+            name: "brake".into(),
+            flow: vec![("x".into(), "v".into()), ("v".into(), "-b".into())],
+            ..Default::default()
+        }],
+        ..Default::default()
+    }
+}
+
+fn braking(limit: f64) -> Result<Scenario, ScenarioError> {
+    let agent = ExprAgent::new(&car())?;
+    mode_index(&agent, "brake")?;
+    let init = BoxN::from_bounds(&[("x", 0.0, 0.5), ("v", 9.5, 10.0)])?;
+    Scenario::builder("braking")
+        .agent(spec("car", Arc::new(agent), "brake", init))
+        .horizon(2.0)
+        .dt(0.01)
+        .requirement(Requirement::always(&format!("car.x < {limit}"))?)
+        .build()
+}
+
+#[test]
+fn a_braking_car_is_verified_and_its_result_read_back() {
+    // x(2) = x0 + 2 v0 - 10 ≤ 10.5 < 12: safe; with a limit of 9 the
+    // fastest car (x(2) ≥ 9.5 from x0 = 0, v0 = 9.75) crosses it.
+    let safe = verify(&braking(12.0).unwrap(), &VerifyOptions::default()).unwrap();
+    assert_eq!(safe.verdict, Verdict::Safe);
+    let line = safe.guarantee.to_string();
+    assert!(line.starts_with("probabilistic (dryvr): "), "{line}");
+    let unsafe_ = verify(&braking(9.0).unwrap(), &VerifyOptions::default()).unwrap();
+    assert_eq!(unsafe_.verdict, Verdict::Unsafe);
+    assert!(unsafe_.guarantee.to_string().starts_with("sound: "));
+
+    // The report written and read back as untrusted input.
+    let scn = braking(12.0).unwrap();
+    let report = Report::from_verify(&scn, safe, &[]);
+    let dir = std::env::temp_dir().join(format!("versa-user-api-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("result.json");
+    versa::report::json::write_file(&path, &report).unwrap();
+    let back = Report::read(&path).unwrap();
+    assert_eq!(back.verdict, Verdict::Safe);
+    assert_eq!(back.guarantee, report.guarantee);
+    match Report::read(&dir.join("missing.json")) {
+        Err(ReportError::Io { path, .. }) => assert!(path.ends_with("missing.json"), "{path}"),
+        other => panic!("expected an I/O error, got {other:?}"),
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn agent_errors_convert_to_scenario_errors_naming_the_field() {
+    let mut bad = car();
+    bad.modes[0].flow[0].1 = "v +".into();
+    let e: ScenarioError = ExprAgent::new(&bad).unwrap_err().into();
+    let ScenarioError::Invalid { field, .. } = &e else {
+        panic!("{e}")
+    };
+    assert!(field.contains("brake"), "{e}");
+    let agent = ExprAgent::new(&car()).unwrap();
+    let e: ScenarioError = mode_index(&agent, "coast").unwrap_err().into();
+    assert!(
+        e.to_string().starts_with("agent: unknown mode 'coast'"),
+        "{e}"
+    );
+    // A requirement that does not parse says where.
+    let e = Requirement::always("car.x <").unwrap_err();
+    assert!(!e.to_string().is_empty());
+    let two = Requirement::always("car.x < 12")
+        .unwrap()
+        .and(Requirement::never("car.v < -1").unwrap());
+    assert_eq!(two.items.len(), 2);
+}
