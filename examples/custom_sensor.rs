@@ -99,6 +99,10 @@ impl Agent for LaneCar {
     fn state_names(&self) -> &[String] {
         &self.states
     }
+
+    fn dynamics(&self) -> Dynamics<'_> {
+        Dynamics::Continuous(self)
+    }
     fn state_units(&self) -> Vec<String> {
         vec!["m".into(), "m".into(), "rad".into()]
     }
@@ -108,16 +112,19 @@ impl Agent for LaneCar {
     fn control_period(&self) -> Option<f64> {
         Some(0.1)
     }
-    fn derivative(&self, _mode: usize, _t: f64, s: &[f64], u: &[f64], ds: &mut [f64]) {
-        ds[0] = s[2].cos();
-        ds[1] = s[2].sin();
-        ds[2] = u[0];
-    }
     fn control(&self, _mode: usize, _t: f64, y: &[f64], u: &mut [f64]) {
         u[0] = (-y[1] - 2.0 * y[2]).clamp(-1.0, 1.0);
     }
     fn time_invariant(&self) -> bool {
         true
+    }
+}
+
+impl Flow for LaneCar {
+    fn derivative(&self, _mode: usize, _t: f64, s: &[f64], u: &[f64], ds: &mut [f64]) {
+        ds[0] = s[2].cos();
+        ds[1] = s[2].sin();
+        ds[2] = u[0];
     }
 }
 

@@ -70,6 +70,10 @@ impl Agent for DubinsCar {
     fn state_names(&self) -> &[String] {
         &self.states
     }
+
+    fn dynamics(&self) -> Dynamics<'_> {
+        Dynamics::Continuous(self)
+    }
     fn state_units(&self) -> Vec<String> {
         vec!["m".into(), "m".into(), "rad".into()]
     }
@@ -78,11 +82,6 @@ impl Agent for DubinsCar {
     }
     fn input_dim(&self) -> usize {
         1
-    }
-    fn derivative(&self, _mode: usize, _t: f64, s: &[f64], u: &[f64], ds: &mut [f64]) {
-        ds[0] = SPEED * s[2].cos();
-        ds[1] = SPEED * s[2].sin();
-        ds[2] = u[0];
     }
     /// Turn toward the mode's waypoint, with the heading error wrapped to
     /// (−π, π] and the turn rate saturated. This is plain Rust: the controller
@@ -99,6 +98,14 @@ impl Agent for DubinsCar {
     /// smeared over the entry window (a time-abstract reach tree).
     fn time_invariant(&self) -> bool {
         true
+    }
+}
+
+impl Flow for DubinsCar {
+    fn derivative(&self, _mode: usize, _t: f64, s: &[f64], u: &[f64], ds: &mut [f64]) {
+        ds[0] = SPEED * s[2].cos();
+        ds[1] = SPEED * s[2].sin();
+        ds[2] = u[0];
     }
 }
 

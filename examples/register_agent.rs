@@ -86,21 +86,28 @@ impl Agent for Thermostat {
     fn state_names(&self) -> &[String] {
         &self.states
     }
+
+    fn dynamics(&self) -> Dynamics<'_> {
+        Dynamics::Continuous(self)
+    }
     fn state_units(&self) -> Vec<String> {
         vec!["degC".into()]
     }
     fn mode_names(&self) -> &[String] {
         &self.modes
     }
-    fn derivative(&self, mode: usize, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
-        let heating = if mode == 0 { self.power } else { 0.0 };
-        dx[0] = -self.loss * (x[0] - self.ambient) + heating;
-    }
     fn transitions(&self) -> &[Transition] {
         &self.transitions
     }
     fn time_invariant(&self) -> bool {
         true
+    }
+}
+
+impl Flow for Thermostat {
+    fn derivative(&self, mode: usize, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
+        let heating = if mode == 0 { self.power } else { 0.0 };
+        dx[0] = -self.loss * (x[0] - self.ambient) + heating;
     }
 }
 

@@ -27,7 +27,7 @@
 
 pub use rand::Rng as _;
 
-pub use crate::agents::{Agent, AgentError, TimeModel, Transition};
+pub use crate::agents::{Agent, AgentError, Dynamics, Flow, Map, TimeModel, Transition};
 pub use crate::agents::{
     ExprAgent, ExprAgentSpec, ExprControlSpec, ExprModeSpec, ExprTransitionSpec,
 };

@@ -87,6 +87,10 @@ impl Agent for Shuttle {
     fn state_names(&self) -> &[String] {
         &self.states
     }
+
+    fn dynamics(&self) -> Dynamics<'_> {
+        Dynamics::Continuous(self)
+    }
     fn mode_names(&self) -> &[String] {
         &self.modes
     }
@@ -96,9 +100,6 @@ impl Agent for Shuttle {
     fn control_period(&self) -> Option<f64> {
         Some(0.1)
     }
-    fn derivative(&self, _mode: usize, _t: f64, _s: &[f64], u: &[f64], ds: &mut [f64]) {
-        ds[0] = u[0];
-    }
     fn control(&self, mode: usize, _t: f64, y: &[f64], u: &mut [f64]) {
         u[0] = if mode == 0 { 1.0 - 0.1 * y[0] } else { -y[0] };
     }
@@ -107,6 +108,12 @@ impl Agent for Shuttle {
     }
     fn time_invariant(&self) -> bool {
         true
+    }
+}
+
+impl Flow for Shuttle {
+    fn derivative(&self, _mode: usize, _t: f64, _s: &[f64], u: &[f64], ds: &mut [f64]) {
+        ds[0] = u[0];
     }
 }
 

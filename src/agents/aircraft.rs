@@ -11,7 +11,7 @@
 
 use std::f64::consts::PI;
 
-use super::{Agent, TimeModel};
+use super::{Agent, Dynamics, Map};
 
 /// The straight reference approach: start point, glide slope, speed.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -155,6 +155,10 @@ impl Agent for Aircraft {
         &self.names
     }
 
+    fn dynamics(&self) -> Dynamics<'_> {
+        Dynamics::Discrete(self)
+    }
+
     fn state_units(&self) -> Vec<String> {
         ["m", "m", "m", "rad", "rad", "m/s"]
             .iter()
@@ -166,14 +170,16 @@ impl Agent for Aircraft {
         3
     }
 
-    fn time_model(&self) -> TimeModel {
-        TimeModel::Discrete
-    }
-
     fn control_period(&self) -> Option<f64> {
         Some(self.period)
     }
 
+    fn control(&self, _mode: usize, t: f64, y: &[f64], u: &mut [f64]) {
+        u.copy_from_slice(&self.inputs(t, y));
+    }
+}
+
+impl Map for Aircraft {
     fn step(&self, _mode: usize, _t: f64, s: &[f64], u: &[f64], dt: f64, next: &mut [f64]) {
         let (x, y, z, psi, theta, v) = (s[0], s[1], s[2], s[3], s[4], s[5]);
         let (beta, omega, a) = (u[0], u[1], u[2]);
@@ -183,10 +189,6 @@ impl Agent for Aircraft {
         next[3] = psi + beta * dt;
         next[4] = theta + omega * dt;
         next[5] = v + a * dt;
-    }
-
-    fn control(&self, _mode: usize, t: f64, y: &[f64], u: &mut [f64]) {
-        u.copy_from_slice(&self.inputs(t, y));
     }
 }
 

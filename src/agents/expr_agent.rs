@@ -3,7 +3,7 @@
 
 use crate::expr::{Binding, Bound, Expr, ExprError, VarRef};
 
-use super::{field_error, Agent, AgentError, Transition};
+use super::{field_error, Agent, AgentError, Dynamics, Flow, Transition};
 
 /// One mode of an expression agent.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -267,6 +267,10 @@ impl Agent for ExprAgent {
         &self.states
     }
 
+    fn dynamics(&self) -> Dynamics<'_> {
+        Dynamics::Continuous(self)
+    }
+
     fn mode_names(&self) -> &[String] {
         &self.modes
     }
@@ -277,24 +281,6 @@ impl Agent for ExprAgent {
 
     fn control_period(&self) -> Option<f64> {
         self.period
-    }
-
-    fn derivative(&self, mode: usize, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
-        let n = x.len();
-        let mut buf = [0.0f64; 64];
-        let mut heap;
-        let slots: &mut [f64] = if 1 + n + u.len() <= buf.len() {
-            &mut buf[..1 + n + u.len()]
-        } else {
-            heap = vec![0.0; 1 + n + u.len()];
-            &mut heap
-        };
-        slots[0] = t;
-        slots[1..1 + n].copy_from_slice(x);
-        slots[1 + n..].copy_from_slice(u);
-        for (d, f) in dx.iter_mut().zip(&self.flows[mode]) {
-            *d = f.eval_f64(slots);
-        }
     }
 
     fn control(&self, _mode: usize, t: f64, y: &[f64], u: &mut [f64]) {
@@ -313,5 +299,25 @@ impl Agent for ExprAgent {
     /// True when no flow and no control expression reads `t`.
     fn time_invariant(&self) -> bool {
         self.time_invariant
+    }
+}
+
+impl Flow for ExprAgent {
+    fn derivative(&self, mode: usize, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        let n = x.len();
+        let mut buf = [0.0f64; 64];
+        let mut heap;
+        let slots: &mut [f64] = if 1 + n + u.len() <= buf.len() {
+            &mut buf[..1 + n + u.len()]
+        } else {
+            heap = vec![0.0; 1 + n + u.len()];
+            &mut heap
+        };
+        slots[0] = t;
+        slots[1..1 + n].copy_from_slice(x);
+        slots[1 + n..].copy_from_slice(u);
+        for (d, f) in dx.iter_mut().zip(&self.flows[mode]) {
+            *d = f.eval_f64(slots);
+        }
     }
 }

@@ -1,10 +1,11 @@
 //! Agents: the plants (continuous or discrete), their controllers and their
 //! mode transitions.
 //!
-//! A user adds an agent by implementing [`Agent`]. Only [`Agent::kind`],
-//! [`Agent::state_names`] and one of [`Agent::derivative`] (continuous time) or
-//! [`Agent::step`] (discrete time) are required in practice; everything else
-//! has a default (one mode named `default`, no inputs, no transitions).
+//! A user adds an agent by implementing [`Agent`]. [`Agent::kind`],
+//! [`Agent::state_names`] and [`Agent::dynamics`] are required: the plant is
+//! declared continuous ([`Flow::derivative`]) or discrete ([`Map::step`]), so
+//! neither can be forgotten; everything else has a default (one mode named
+//! `default`, no inputs, no transitions).
 
 mod aircraft;
 mod expr_agent;
@@ -29,10 +30,41 @@ use crate::expr::ExprError;
 /// How an agent's plant advances in time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TimeModel {
-    /// `ẋ = f(mode, t, x, u)`: the engine integrates [`Agent::derivative`].
+    /// `ẋ = f(mode, t, x, u)`: the engine integrates [`Flow::derivative`].
     Continuous,
-    /// `x⁺ = f(mode, t, x, u, dt)`: the engine applies [`Agent::step`] once per analysis step.
+    /// `x⁺ = f(mode, t, x, u, dt)`: the engine applies [`Map::step`] once per analysis step.
     Discrete,
+}
+
+/// A continuous-time plant: `ẋ = f(mode, t, x, u)`.
+pub trait Flow: Send + Sync {
+    /// Write `ẋ` into `dx`.
+    fn derivative(&self, mode: usize, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]);
+}
+
+/// A discrete-time plant: `x⁺ = f(mode, t, x, u, dt)`.
+pub trait Map: Send + Sync {
+    /// Write the state after one step of length `dt` into `next`.
+    fn step(&self, mode: usize, t: f64, x: &[f64], u: &[f64], dt: f64, next: &mut [f64]);
+}
+
+/// An agent's plant, continuous or discrete: what [`Agent::dynamics`] declares.
+#[derive(Clone, Copy)]
+pub enum Dynamics<'a> {
+    /// Integrated by the scenario's integrator.
+    Continuous(&'a dyn Flow),
+    /// Applied once per analysis step.
+    Discrete(&'a dyn Map),
+}
+
+impl Dynamics<'_> {
+    /// Continuous or discrete.
+    pub fn time_model(&self) -> TimeModel {
+        match self {
+            Dynamics::Continuous(_) => TimeModel::Continuous,
+            Dynamics::Discrete(_) => TimeModel::Discrete,
+        }
+    }
 }
 
 static DEFAULT_MODES: LazyLock<Vec<String>> = LazyLock::new(|| vec!["default".to_string()]);
@@ -52,7 +84,7 @@ pub fn default_modes() -> &'static [String] {
 /// # Example
 ///
 /// ```
-/// use versa::agents::Agent;
+/// use versa::agents::{Agent, Dynamics, Flow};
 ///
 /// /// ẋ = -k x, a single-mode continuous agent.
 /// struct Decay { names: Vec<String>, k: f64 }
@@ -60,6 +92,10 @@ pub fn default_modes() -> &'static [String] {
 /// impl Agent for Decay {
 ///     fn kind(&self) -> &str { "decay" }
 ///     fn state_names(&self) -> &[String] { &self.names }
+///     fn dynamics(&self) -> Dynamics<'_> { Dynamics::Continuous(self) }
+/// }
+///
+/// impl Flow for Decay {
 ///     fn derivative(&self, _mode: usize, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
 ///         dx[0] = -self.k * x[0];
 ///     }
@@ -93,26 +129,14 @@ pub trait Agent: Send + Sync {
         0
     }
 
-    /// Continuous or discrete time.
-    fn time_model(&self) -> TimeModel {
-        TimeModel::Continuous
-    }
+    /// The plant, continuous ([`Flow`]) or discrete ([`Map`]): required, so
+    /// that neither can be forgotten. Usually `Dynamics::Continuous(self)`
+    /// with `impl Flow for …`.
+    fn dynamics(&self) -> Dynamics<'_>;
 
     /// The control period in seconds (`None`: the controller runs every analysis step).
     fn control_period(&self) -> Option<f64> {
         None
-    }
-
-    /// Continuous plant: write `ẋ` into `dx`.
-    fn derivative(&self, mode: usize, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
-        let _ = (mode, t, x, u);
-        dx.fill(0.0);
-    }
-
-    /// Discrete plant: write the state after one step of length `dt` into `next`.
-    fn step(&self, mode: usize, t: f64, x: &[f64], u: &[f64], dt: f64, next: &mut [f64]) {
-        let _ = (mode, t, u, dt);
-        next.copy_from_slice(x);
     }
 
     /// The controller: from the observed state `y` at time `t`, write the input `u`.

@@ -17,7 +17,7 @@
 //! velocities come from the state (an IMU measures them), which is how a
 //! sensor with widths only on those four states models the paper's setup.
 
-use super::{Agent, Transition};
+use super::{Agent, Dynamics, Flow, Transition};
 
 const G: f64 = 9.81;
 const D0: f64 = 10.0;
@@ -285,6 +285,10 @@ impl Agent for Quadrotor {
         &self.names
     }
 
+    fn dynamics(&self) -> Dynamics<'_> {
+        Dynamics::Continuous(self)
+    }
+
     fn state_units(&self) -> Vec<String> {
         [
             "m", "m/s", "rad", "rad/s", "m", "m/s", "rad", "rad/s", "m", "m/s", "rad", "rad/s",
@@ -306,6 +310,21 @@ impl Agent for Quadrotor {
         self.period
     }
 
+    fn control(&self, mode: usize, _t: f64, y: &[f64], u: &mut [f64]) {
+        u.copy_from_slice(&self.inputs(mode, y));
+    }
+
+    fn transitions(&self) -> &[Transition] {
+        &self.transitions
+    }
+
+    /// The reference is the projection on the segment, not a function of time.
+    fn time_invariant(&self) -> bool {
+        true
+    }
+}
+
+impl Flow for Quadrotor {
     fn derivative(&self, _mode: usize, _t: f64, s: &[f64], u: &[f64], ds: &mut [f64]) {
         let (vx, phi, rho) = (s[1], s[2], s[3]);
         let (vy, theta, omega) = (s[5], s[6], s[7]);
@@ -324,19 +343,6 @@ impl Agent for Quadrotor {
         ds[9] = KT * f - G;
         ds[10] = beta;
         ds[11] = N0 * az;
-    }
-
-    fn control(&self, mode: usize, _t: f64, y: &[f64], u: &mut [f64]) {
-        u.copy_from_slice(&self.inputs(mode, y));
-    }
-
-    fn transitions(&self) -> &[Transition] {
-        &self.transitions
-    }
-
-    /// The reference is the projection on the segment, not a function of time.
-    fn time_invariant(&self) -> bool {
-        true
     }
 }
 

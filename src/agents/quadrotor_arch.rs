@@ -6,7 +6,7 @@
 //! rates. The thrust is `F = m g − 10 (x3 − u1) + 3 x6` and the torques
 //! `τφ = −(x7 − u2) − x10`, `τθ = −(x8 − u3) − x11`, `τψ = 0` with `u2 = u3 = 0`.
 
-use super::Agent;
+use super::{Agent, Dynamics, Flow};
 
 const G: f64 = 9.81;
 const R: f64 = 0.1;
@@ -51,6 +51,12 @@ impl Agent for ArchQuadrotor {
         &self.names
     }
 
+    fn dynamics(&self) -> Dynamics<'_> {
+        Dynamics::Continuous(self)
+    }
+}
+
+impl Flow for ArchQuadrotor {
     fn derivative(&self, _mode: usize, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
         let u1 = if self.setpoint_state { x[12] } else { self.u1 };
         let m = M_BODY + 4.0 * M_ROTOR;

@@ -1,6 +1,6 @@
 //! The Van der Pol oscillator: `ẋ = y`, `ẏ = μ (1 − x²) y − x`.
 
-use super::Agent;
+use super::{Agent, Dynamics, Flow};
 
 /// The Van der Pol oscillator with damping parameter `mu`.
 #[derive(Clone, Debug)]
@@ -39,13 +39,19 @@ impl Agent for VanDerPol {
         &self.names
     }
 
-    fn derivative(&self, _mode: usize, _t: f64, s: &[f64], _u: &[f64], ds: &mut [f64]) {
-        let (x, y) = (s[0], s[1]);
-        ds[0] = y;
-        ds[1] = self.mu * (1.0 - x * x) * y - x;
+    fn dynamics(&self) -> Dynamics<'_> {
+        Dynamics::Continuous(self)
     }
 
     fn time_invariant(&self) -> bool {
         true
+    }
+}
+
+impl Flow for VanDerPol {
+    fn derivative(&self, _mode: usize, _t: f64, s: &[f64], _u: &[f64], ds: &mut [f64]) {
+        let (x, y) = (s[0], s[1]);
+        ds[0] = y;
+        ds[1] = self.mu * (1.0 - x * x) * y - x;
     }
 }

@@ -48,7 +48,7 @@ pub fn confirm(scn: &Scenario, run: &Run) -> Confirmation {
     let continuous = scn
         .agents
         .iter()
-        .any(|a| a.agent.time_model() == TimeModel::Continuous);
+        .any(|a| a.agent.dynamics().time_model() == TimeModel::Continuous);
     if !continuous {
         return Confirmation::Confirmed {
             run: run.clone(),

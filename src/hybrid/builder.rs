@@ -36,6 +36,9 @@ impl Scenario {
     /// impl Agent for Decay {
     ///     fn kind(&self) -> &str { "decay" }
     ///     fn state_names(&self) -> &[String] { &self.0 }
+    ///     fn dynamics(&self) -> Dynamics<'_> { Dynamics::Continuous(self) }
+    /// }
+    /// impl Flow for Decay {
     ///     fn derivative(&self, _m: usize, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
     ///         dx[0] = -x[0];
     ///     }

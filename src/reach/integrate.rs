@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::agents::{Agent, TimeModel};
+use crate::agents::{Agent, Dynamics, Flow};
 
 /// How a continuous plant is integrated over one analysis step.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -64,7 +64,7 @@ impl Integrator {
 
 /// Advances one agent's plant; owns the scratch space so stepping allocates nothing.
 pub struct Stepper<'a> {
-    agent: &'a dyn Agent,
+    plant: Dynamics<'a>,
     integrator: Integrator,
     k: [Vec<f64>; 7],
     tmp: Vec<f64>,
@@ -119,7 +119,7 @@ impl<'a> Stepper<'a> {
     pub fn new(agent: &'a dyn Agent, integrator: Integrator) -> Stepper<'a> {
         let n = agent.state_names().len();
         Stepper {
-            agent,
+            plant: agent.dynamics(),
             integrator,
             k: std::array::from_fn(|_| vec![0.0; n]),
             tmp: vec![0.0; n],
@@ -133,20 +133,20 @@ impl<'a> Stepper<'a> {
     /// On failure (step size collapse or a non-finite state) `x` is filled with NaN.
     pub fn advance(&mut self, mode: usize, t: f64, dt: f64, x: &mut [f64], u: &[f64]) {
         self.fsal = false;
-        match self.agent.time_model() {
-            TimeModel::Discrete => {
-                self.agent.step(mode, t, x, u, dt, &mut self.next);
+        match self.plant {
+            Dynamics::Discrete(map) => {
+                map.step(mode, t, x, u, dt, &mut self.next);
                 x.copy_from_slice(&self.next);
             }
-            TimeModel::Continuous => match self.integrator {
+            Dynamics::Continuous(flow) => match self.integrator {
                 Integrator::Rk4 { substeps } => {
                     let h = dt / substeps.max(1) as f64;
                     for s in 0..substeps.max(1) {
-                        self.rk4(mode, t + s as f64 * h, h, x, u);
+                        self.rk4(flow, mode, t + s as f64 * h, h, x, u);
                     }
                 }
                 Integrator::Rk45 { rtol, atol } => {
-                    self.rk45(mode, t, dt, x, u, rtol, atol);
+                    self.rk45(flow, mode, t, dt, x, u, rtol, atol);
                     self.fsal = true;
                 }
             },
@@ -163,8 +163,8 @@ impl<'a> Stepper<'a> {
         self.fsal.then_some(self.k[0].as_slice())
     }
 
-    fn rk4(&mut self, mode: usize, t: f64, h: f64, x: &mut [f64], u: &[f64]) {
-        let a = self.agent;
+    #[allow(clippy::too_many_arguments)]
+    fn rk4(&mut self, a: &dyn Flow, mode: usize, t: f64, h: f64, x: &mut [f64], u: &[f64]) {
         let [k1, k2, k3, k4, ..] = &mut self.k;
         let tmp = &mut self.tmp;
         a.derivative(mode, t, x, u, k1);
@@ -188,6 +188,7 @@ impl<'a> Stepper<'a> {
     #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
     fn rk45(
         &mut self,
+        a: &dyn Flow,
         mode: usize,
         t0: f64,
         dt: f64,
@@ -196,7 +197,6 @@ impl<'a> Stepper<'a> {
         rtol: f64,
         atol: f64,
     ) {
-        let a = self.agent;
         let n = x.len();
         let t_end = t0 + dt;
         let mut t = t0;
@@ -274,6 +274,13 @@ mod tests {
         fn state_names(&self) -> &[String] {
             &self.0
         }
+
+        fn dynamics(&self) -> Dynamics<'_> {
+            Dynamics::Continuous(self)
+        }
+    }
+
+    impl Flow for Rot {
         fn derivative(&self, _m: usize, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
             dx[0] = -x[1];
             dx[1] = x[0];

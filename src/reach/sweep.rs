@@ -10,7 +10,7 @@
 //! excursion, times [`EXCURSION_FACTOR`]. Discrete-time plants have no state
 //! between instants and no excursion.
 
-use crate::agents::{Agent, TimeModel};
+use crate::agents::{Agent, Dynamics, Flow};
 
 /// Sampled excursions are widened by this factor (the interpolant's error
 /// relative to the excursion is about `(ω·dt)² / 48` for motion at angular
@@ -75,7 +75,8 @@ pub fn hermite_excursion(a: f64, b: f64, fa: f64, fb: f64, h: f64) -> (f64, f64)
 /// Records the excursions of one simulation, step by step: `2n` values per
 /// step (`n` upward, then `n` downward), none for a discrete-time plant.
 pub struct Sweep<'a> {
-    agent: &'a dyn Agent,
+    /// The plant, when it is continuous (a discrete one records nothing).
+    flow: Option<&'a dyn Flow>,
     on: bool,
     xa: Vec<f64>,
     fa: Vec<f64>,
@@ -90,9 +91,13 @@ impl<'a> Sweep<'a> {
     /// A recorder for `agent` (`on`: record at all).
     pub fn new(agent: &'a dyn Agent, on: bool, steps: usize) -> Sweep<'a> {
         let n = agent.state_names().len();
-        let on = on && agent.time_model() == TimeModel::Continuous;
+        let flow = match agent.dynamics() {
+            Dynamics::Continuous(f) => Some(f),
+            Dynamics::Discrete(_) => None,
+        };
+        let on = on && flow.is_some();
         Sweep {
-            agent,
+            flow,
             on,
             xa: vec![0.0; n],
             fa: vec![0.0; n],
@@ -129,16 +134,16 @@ impl<'a> Sweep<'a> {
         u: &[f64],
         end_slope: Option<&[f64]>,
     ) {
-        if !self.on {
+        let (true, Some(flow)) = (self.on, self.flow) else {
             return;
-        }
+        };
         let n = x.len();
         if !self.valid {
-            self.agent.derivative(mode, t, &self.xa, u, &mut self.fa);
+            flow.derivative(mode, t, &self.xa, u, &mut self.fa);
         }
         match end_slope {
             Some(f) if f.len() == n => self.fb.copy_from_slice(f),
-            _ => self.agent.derivative(mode, t + dt, x, u, &mut self.fb),
+            _ => flow.derivative(mode, t + dt, x, u, &mut self.fb),
         }
         let at = self.out.len();
         self.out.resize(at + 2 * n, 0.0);
