@@ -46,6 +46,26 @@ fn a_braking_car_is_verified_and_its_result_read_back() {
     // fastest car (x(2) ≥ 9.5 from x0 = 0, v0 = 9.75) crosses it.
     let safe = verify(&braking(12.0).unwrap(), &VerifyOptions::default()).unwrap();
     assert_eq!(safe.verdict, Verdict::Safe);
+    // Bounds by name: they hold the analytic solution x0 + v0 t − 2.5 t²
+    // (increasing in x0 and v0) at both ends of every span, and stay below 12.
+    let bounds = safe.bounds("car.x").unwrap();
+    assert_eq!(bounds.first().unwrap().t[0], 0.0);
+    assert!((bounds.last().unwrap().t[1] - 2.0).abs() < 1e-9);
+    let x = |x0: f64, v0: f64, t: f64| x0 + v0 * t - 2.5 * t * t;
+    for b in &bounds {
+        for t in b.t {
+            assert!(
+                b.lo <= x(0.0, 9.5, t) + 1e-9 && x(0.5, 10.0, t) <= b.hi + 1e-9,
+                "{b:?}"
+            );
+        }
+        assert!(b.hi < 12.0, "{b:?}");
+    }
+    assert!(bounds.windows(2).all(|w| w[0].t[0] < w[1].t[0]));
+    let e = safe.bounds("car.y").unwrap_err().to_string();
+    assert!(e.contains("no state 'y' (states: x, v)"), "{e}");
+    let e = safe.bounds("bus.x").unwrap_err().to_string();
+    assert!(e.contains("no agent 'bus' (agents: car)"), "{e}");
     let line = safe.guarantee.to_string();
     assert!(line.starts_with("probabilistic (dryvr): "), "{line}");
     let unsafe_ = verify(&braking(9.0).unwrap(), &VerifyOptions::default()).unwrap();

@@ -1,6 +1,7 @@
 //! Analyses: each a function from a scenario (and options) to a typed,
 //! serialisable result.
 
+mod bounds;
 pub mod confirm;
 mod counterexample;
 pub mod darepc;
@@ -13,6 +14,7 @@ pub mod simulate;
 mod verdict;
 pub mod verify;
 
+pub use bounds::{BoundsError, VarBound};
 pub use confirm::{confirm, Confirmation};
 pub use darepc::{darepc, DarepcOptions, DarepcResult};
 pub use falsify::{
