@@ -1027,3 +1027,29 @@ fn verify_refuses_an_unknown_method_and_a_bloat_the_name_contradicts() {
     );
     assert!(ok.is_ok(), "{ok:?}");
 }
+
+/// DaRePC checks the reach method like verify does, before any learning.
+#[test]
+fn darepc_refuses_an_unknown_method_and_a_contradicting_bloat() {
+    use versa::analysis::DarepcOptions;
+    let e = DarepcOptions {
+        method: "taylor".into(),
+        ..DarepcOptions::default()
+    }
+    .validate()
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("unknown method 'taylor'"), "{e}");
+    let e = DarepcOptions {
+        dryvr: versa::reach::DryvrOptions {
+            bloat: versa::reach::Bloat::Pointwise,
+            ..Default::default()
+        },
+        ..DarepcOptions::default()
+    }
+    .validate()
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("dryvr.bloat") && e.contains("'dryvr-pw'"), "{e}");
+    assert!(DarepcOptions::default().validate().is_ok());
+}

@@ -112,3 +112,50 @@ fn agent_errors_convert_to_scenario_errors_naming_the_field() {
         .and(Requirement::never("car.v < -1").unwrap());
     assert_eq!(two.items.len(), 2);
 }
+
+/// In a time-abstract tree (the bouncing ball: its trajectories may run up
+/// to a node's lag behind the tubes' time stamps) `bounds` still holds
+/// every simulated state at its time.
+#[test]
+fn bounds_hold_every_simulated_state_of_a_time_abstract_tree() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/bouncing-ball.json");
+    let loaded = versa::scenario::load(&path, &versa::scenario::Registry::default()).unwrap();
+    let scn = &loaded.scenario;
+    let res = verify(
+        scn,
+        &VerifyOptions {
+            max_refinements: 0,
+            ..VerifyOptions::default()
+        },
+    )
+    .unwrap();
+    let lag = (res.partitions.iter().filter_map(|p| p.tree.as_ref()))
+        .flat_map(|t| &t.nodes)
+        .map(|n| n.lag)
+        .fold(0.0, f64::max);
+    assert!(lag > 0.0, "the case needs a time-abstract tree");
+    let id = &scn.agents[0].id;
+    let names = scn.agents[0].init.names().to_vec();
+    let sims = versa::analysis::simulate(
+        scn,
+        &versa::analysis::SimulateOptions {
+            runs: 40,
+            seed: Some(7),
+        },
+    );
+    for (j, state) in names.iter().enumerate() {
+        let bounds = res.bounds(&format!("{id}.{state}")).unwrap();
+        for run in &sims.runs {
+            for row in &run.traces[0].points {
+                let (t, v) = (row[0], row[1 + j]);
+                let tol = 1e-9 * (1.0 + v.abs());
+                let held = bounds
+                    .iter()
+                    .filter(|b| b.t[0] - 1e-9 <= t && t <= b.t[1] + 1e-9)
+                    .any(|b| b.lo - tol <= v && v <= b.hi + tol);
+                assert!(held, "{state} = {v} at t = {t} is outside the bounds");
+            }
+        }
+    }
+}

@@ -32,7 +32,10 @@ pub enum BoundsError {
 }
 
 /// The hull of every tube box of `var` (`agent.state`) over `partitions`,
-/// one [`VarBound`] per distinct time span, in time order.
+/// one [`VarBound`] per distinct time span, in time order. Only partitions
+/// with a reach tree are covered (a partition left unexplored, e.g. after a
+/// counterexample stopped the refinement, adds nothing), and a tree that
+/// stopped early (a bound, a divergence) covers only what it reached.
 fn bounds_of(partitions: &[Partition], var: &str) -> Result<Vec<VarBound>, BoundsError> {
     let unknown = |message: String| BoundsError::UnknownVariable {
         name: var.to_string(),
@@ -42,8 +45,8 @@ fn bounds_of(partitions: &[Partition], var: &str) -> Result<Vec<VarBound>, Bound
         .split_once('.')
         .ok_or_else(|| unknown("name a variable as agent.state".into()))?;
     let mut agents: Vec<&str> = Vec::new();
-    let mut by_span: BTreeMap<(u64, u64), VarBound> = BTreeMap::new();
-    let mut found = false;
+    // Each box of the agent's tubes with its state index and the node's lag.
+    let mut boxes: Vec<(&crate::reach::Tube, usize, f64)> = Vec::new();
     for node in partitions
         .iter()
         .filter_map(|p| p.tree.as_ref())
@@ -62,19 +65,42 @@ fn bounds_of(partitions: &[Partition], var: &str) -> Result<Vec<VarBound>, Bound
                     a.init.names().join(", ")
                 ))
             })?;
-            found = true;
-            for i in 0..a.boxes.len() {
-                let (t0, t1) = a.boxes.time(i);
-                let (lo, hi) = (a.boxes.lo(i)[j], a.boxes.hi(i)[j]);
-                // Non-negative times order as their bits do.
-                let key = (t0.max(0.0).to_bits(), t1.max(0.0).to_bits());
-                let b = by_span.entry(key).or_insert(VarBound {
-                    t: [t0, t1],
-                    lo,
-                    hi,
-                });
-                b.lo = b.lo.min(lo);
-                b.hi = b.hi.max(hi);
+            boxes.push((&a.boxes, j, node.lag.max(0.0)));
+        }
+    }
+    let found = !boxes.is_empty();
+    // The time spans of every box (one grid); non-negative times order as their bits do.
+    let key = |t0: f64, t1: f64| (t0.max(0.0).to_bits(), t1.max(0.0).to_bits());
+    let mut by_span: BTreeMap<(u64, u64), VarBound> = BTreeMap::new();
+    for (tube, _, _) in &boxes {
+        for i in 0..tube.len() {
+            let (t0, t1) = tube.time(i);
+            by_span.entry(key(t0, t1)).or_insert(VarBound {
+                t: [t0, t1],
+                lo: f64::INFINITY,
+                hi: f64::NEG_INFINITY,
+            });
+        }
+    }
+    // A box holds its states over its span and, in a time-abstract node,
+    // up to the node's lag later (its trajectories may run behind the time
+    // stamps): it widens every span it overlaps then.
+    for (tube, j, lag) in &boxes {
+        for i in 0..tube.len() {
+            let (t0, t1) = tube.time(i);
+            let (lo, hi) = (tube.lo(i)[*j], tube.hi(i)[*j]);
+            let reach = t1 + lag;
+            let slack = 1e-9 * (1.0 + reach.abs());
+            // Spans are grid steps: none before t0 − (t1 − t0) can overlap.
+            let from = key((t0 - (t1 - t0)).max(0.0), 0.0);
+            for (_, b) in by_span.range_mut(from..) {
+                if b.t[0] >= reach - slack {
+                    break;
+                }
+                if b.t[1] > t0 + slack || (b.t[0] == t0 && b.t[1] == t1) {
+                    b.lo = b.lo.min(lo);
+                    b.hi = b.hi.max(hi);
+                }
             }
         }
     }

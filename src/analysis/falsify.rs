@@ -287,10 +287,12 @@ impl Space {
 ///     &Registry::with_builtins(),
 /// )
 /// .unwrap();
-/// let res = falsify(&loaded.scenario, &FalsifyOptions::default());
+/// let res = falsify(&loaded.scenario, &FalsifyOptions::default()).unwrap();
 /// let c = res.counterexample.expect("a violating run");
 /// assert!(c.run.traces[0].points[0][1] >= 1.05);
 /// ```
+///
+/// # Errors
 ///
 /// Fails, naming the setting, when `opts` is invalid ([`FalsifyOptions::validate`]).
 pub fn falsify(scn: &Scenario, opts: &FalsifyOptions) -> Result<FalsifyResult, ReachError> {

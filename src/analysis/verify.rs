@@ -22,7 +22,7 @@ use super::verdict::Verdict;
 use crate::geom::{mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, NodeEnd, ReachTree, Run, Scenario};
 use crate::reach::dryvr::sample_plan;
-use crate::reach::{DryvrOptions, Guarantee, ReachError, ReachMethod};
+use crate::reach::{DryvrOptions, Guarantee, ReachError};
 
 pub use super::counterexample::Counterexample;
 pub use super::partition::{points_in_tubes, Partition};
@@ -68,15 +68,7 @@ impl Default for VerifyOptions {
 impl VerifyOptions {
     /// Check the settings; the message names the bad one.
     pub fn validate(&self) -> Result<(), String> {
-        crate::reach::method(&self.method, &self.dryvr).map_err(|e| format!("method: {e}"))?;
-        let implied = crate::reach::Dryvr(self.dryvr.clone());
-        if self.dryvr.bloat != crate::reach::Bloat::default() && self.method != implied.name() {
-            return Err(format!(
-                "dryvr.bloat: the bloat is chosen by the method name: set method to '{}' (it is '{}')",
-                implied.name(),
-                self.method
-            ));
-        }
+        crate::reach::check_method(&self.method, &self.dryvr)?;
         self.dryvr.validate().map_err(|m| format!("dryvr.{m}"))?;
         self.fresh.validate().map_err(|m| format!("fresh.{m}"))
     }

@@ -139,6 +139,20 @@ pub fn method(name: &str, settings: &DryvrOptions) -> Result<Box<dyn ReachMethod
         .ok_or_else(|| ReachError::Invalid(unknown_method(name)))
 }
 
+/// Check that `name` is a method and that `settings.bloat` does not
+/// contradict it (the bloat is chosen by the name); the message names the key.
+pub fn check_method(name: &str, settings: &DryvrOptions) -> Result<(), String> {
+    method(name, settings).map_err(|e| format!("method: {e}"))?;
+    let implied = Dryvr(settings.clone());
+    if settings.bloat != Bloat::default() && name != implied.name() {
+        return Err(format!(
+            "dryvr.bloat: the bloat is chosen by the method name: set method to '{}' (it is '{name}')",
+            implied.name()
+        ));
+    }
+    Ok(())
+}
+
 /// The names of every method.
 pub fn method_names() -> Vec<&'static str> {
     METHODS.iter().map(|m| m.name).collect()

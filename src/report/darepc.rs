@@ -66,6 +66,18 @@ pub struct RunRecord {
     pub env: Vec<f64>,
     /// Whether it satisfied R.
     pub satisfied: bool,
+    /// Its seed (with the scenario, the run replays from it).
+    pub seed: u64,
+    /// Its initial state, per agent.
+    pub init: Vec<Vec<f64>>,
+    /// Its robustness (distance into R; negative when violated).
+    pub robustness: f64,
+    /// When it first violated R, if it did.
+    pub violation_time: Option<f64>,
+    /// Transitions it took.
+    pub transitions: usize,
+    /// When it diverged, if it did.
+    pub diverged_at: Option<f64>,
     /// Whether its every point lies in the tubes.
     pub inside_tubes: bool,
     /// Observations along it.
@@ -133,6 +145,7 @@ impl Report {
             partitions: res.partitions.len(),
             refinements: res.stats.refine_state,
             nodes,
+            transitions: r.summary.transitions,
             wall_time_s: res.stats.wall_time_s,
             ..VerifyStats::default()
         });
@@ -140,6 +153,12 @@ impl Report {
             run: i,
             env: c.env.clone(),
             satisfied: c.run.satisfied,
+            seed: c.run.seed,
+            init: c.run.init.clone(),
+            robustness: c.run.robustness,
+            violation_time: c.run.violation_time,
+            transitions: c.run.transitions,
+            diverged_at: c.run.diverged_at,
             inside_tubes: c.inside_tubes,
             observations: c.observations,
             conforming: c.conforming,

@@ -246,6 +246,23 @@ impl Report {
                 check_run("falsify.counterexample.run", &c.run, &known)?;
             }
         }
+        if let Some(d) = &self.darepc {
+            if let Some(c) = d.counterexample.as_ref().and_then(|c| c.run.as_ref()) {
+                check_run("darepc.counterexample.run.run", &c.run, &known)?;
+            }
+            let runs = d.runs.iter().flat_map(|r| {
+                let inside = r.inside.iter().enumerate().map(|(i, x)| ("inside", i, x));
+                inside.chain(r.outside.iter().enumerate().map(|(i, x)| ("outside", i, x)))
+            });
+            for (side, i, rec) in runs {
+                if !self.traces.iter().any(|t| t.run == rec.run) {
+                    return Err(invalid(
+                        format!("darepc.runs.{side}[{i}].run"),
+                        format!("no trace has run {}", rec.run),
+                    ));
+                }
+            }
+        }
         Ok(())
     }
 }

@@ -75,8 +75,8 @@ pub(super) fn guarantee(
                 fresh_runs,
                 distribution,
                 statement: format!(
-                    "every partition's reach tubes, computed with one contract sensor M, satisfy R, and an adversarial search of {} runs per partition (observation errors inside M) found no violation: a run from X0 under an environment of Ẽ satisfies R if every observation along it lies in M(x) and the tubes hold; for the tubes, under M: {statement}; {pc}. Conformance is per observation over the sampling distribution, not per run",
-                    opts.attack_budget
+                    "every partition's reach tubes, computed by {} with one contract sensor M, satisfy R, and an adversarial search of {} runs per partition (observation errors inside M) found no violation: a run from X0 under an environment of Ẽ satisfies R if every observation along it lies in M(x) and the tubes hold; for the tubes, under M: {statement}; {pc}. Conformance is per observation over the sampling distribution, not per run",
+                    opts.method, opts.attack_budget
                 ),
             }
         }

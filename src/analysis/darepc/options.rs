@@ -86,6 +86,8 @@ impl DarepcOptions {
                 "must be at least 1",
             ));
         }
+        crate::reach::check_method(&self.method, &self.dryvr)
+            .map_err(|m| ContractError::invalid("verify", m))?;
         self.dryvr
             .validate()
             .map_err(|m| ContractError::invalid("verify", m))?;
