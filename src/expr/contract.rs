@@ -11,7 +11,7 @@
 
 use crate::geom::Interval;
 
-use super::bind::{BoolOp, Bound, CmpOp, NumOp, Root};
+use super::compiled::{BoolOp, Bound, CmpOp, NumOp, Root};
 use super::eval::eval_num;
 use super::scalar::Scalar;
 

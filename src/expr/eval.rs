@@ -4,7 +4,7 @@
 
 use crate::geom::{Interval, Truth};
 
-use super::bind::{BoolOp, Bound, CmpOp, Fn1, Fn2, NumOp, Root};
+use super::compiled::{BoolOp, Bound, CmpOp, Fn1, Fn2, NumOp, Root};
 use super::scalar::Scalar;
 
 /// Evaluate a numeric subtree.

@@ -52,6 +52,7 @@
 
 mod ast;
 mod bind;
+mod compiled;
 mod contract;
 mod eval;
 mod lexer;
@@ -66,7 +67,7 @@ mod tests;
 
 pub use crate::geom::Truth;
 pub use ast::VarRef;
-pub use bind::{Binding, Bound, ExprType};
+pub use compiled::{Binding, Bound, ExprType};
 pub use parsed::Expr;
 pub use scalar::Scalar;
 

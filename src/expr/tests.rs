@@ -2,7 +2,7 @@
 
 use std::f64::consts::PI;
 
-use super::bind::{NumOp, Root};
+use super::compiled::{NumOp, Root};
 use super::*;
 use crate::geom::Interval;
 

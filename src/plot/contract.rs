@@ -4,7 +4,7 @@
 
 use plotters::prelude::*;
 
-use super::draw::{err, FONT, INK, REQ_BLUE, SIM_GREY};
+use super::style::{err, FONT, INK, REQ_BLUE, SIM_GREY};
 use super::PlotError;
 use crate::contracts::{Contract, Dataset};
 

@@ -5,54 +5,20 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::data::Scene;
 use super::legend::draw_legend;
 use super::span::{Rect, Span};
-use super::Axis;
+use super::style::{
+    err, text_width, tube_colour, Err, Figure, FONT, INK, REQ_BLUE, SIM_GREY, VIOLET_RED,
+};
 
-/// Tube colours per mode (tab10 without its blue and red, which mean
-/// "requirement" and "violation" here).
-pub(crate) const PALETTE: [RGBColor; 8] = [
-    RGBColor(0xff, 0x7f, 0x0e),
-    RGBColor(0x2c, 0xa0, 0x2c),
-    RGBColor(0x94, 0x67, 0xbd),
-    RGBColor(0x8c, 0x56, 0x4b),
-    RGBColor(0xe3, 0x77, 0xc2),
-    RGBColor(0x17, 0xbe, 0xcf),
-    RGBColor(0xbc, 0xbd, 0x22),
-    RGBColor(0x7f, 0x7f, 0x7f),
-];
-pub(crate) const REQ_BLUE: RGBColor = RGBColor(0x1f, 0x77, 0xb4);
-pub(crate) const VIOLET_RED: RGBColor = RGBColor(0xd6, 0x27, 0x28);
-pub(crate) const SIM_GREY: RGBColor = RGBColor(0x40, 0x40, 0x40);
-pub(crate) const INK: RGBColor = RGBColor(0x20, 0x20, 0x20);
-
-pub(crate) const FONT: &str = "sans-serif";
 /// Font sizes in plotters units (the SVG gets size / 1.24 px: ≥ 13 px).
 const TITLE_SIZE: f64 = 20.0;
 const LABEL_SIZE: f64 = 17.0;
 const DESC_SIZE: f64 = 18.0;
-pub(crate) const LEGEND_SIZE: f64 = 16.5;
 const TICKS: usize = 7;
 /// Tube fill and border opacity.
 const TUBE_FILL: f64 = 0.2;
 const TUBE_EDGE: f64 = 0.3;
-
-pub(crate) type Err = String;
-
-pub(crate) fn err<E: std::fmt::Debug>(e: E) -> Err {
-    format!("{e:?}")
-}
-
-/// A figure ready to draw.
-pub(crate) struct Figure<'a> {
-    pub(crate) scene: &'a Scene,
-    pub(crate) x: &'a Axis,
-    pub(crate) y: &'a Axis,
-    pub(crate) title: &'a str,
-    pub(crate) width: u32,
-    pub(crate) height: u32,
-}
 
 /// Axis ranges and legend position decided before drawing.
 pub(crate) struct Frame {
@@ -61,10 +27,6 @@ pub(crate) struct Frame {
     /// Legend: upper-left corner in the plot area (px) and column count.
     pub(crate) legend: (i32, i32, usize),
     y_area: u32,
-}
-
-pub(crate) fn tube_colour(k: usize) -> RGBColor {
-    PALETTE[k % PALETTE.len()]
 }
 
 /// Decimals for tick labels of `s` with at most `n` ticks at 1-2-5 steps.
@@ -96,13 +58,6 @@ fn fmt_tick(v: f64, d: usize) -> String {
     } else {
         s
     }
-}
-
-pub(crate) fn text_width(text: &str, size: f64) -> u32 {
-    (FONT, size)
-        .into_font()
-        .box_size(text)
-        .map_or(0, |(w, _)| w)
 }
 
 impl Figure<'_> {

@@ -4,7 +4,7 @@
 
 use plotters::prelude::*;
 
-use super::draw::{err, FONT, INK};
+use super::style::{err, FONT, INK};
 use super::PlotError;
 use crate::contracts::ErrorMap;
 

@@ -5,11 +5,11 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::draw::{
+use super::span::{Rect, Span};
+use super::style::{
     err, text_width, tube_colour, Err, Figure, FONT, INK, LEGEND_SIZE, REQ_BLUE, SIM_GREY,
     VIOLET_RED,
 };
-use super::span::{Rect, Span};
 
 /// Legend padding, marker width, gap after a marker, gap between columns, row height (px).
 const LEGEND_PAD: i32 = 7;

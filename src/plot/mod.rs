@@ -27,6 +27,7 @@ mod heatmap;
 mod legend;
 mod shade;
 mod span;
+mod style;
 #[cfg(test)]
 mod tests;
 
@@ -315,7 +316,7 @@ pub fn render_svg(report: &Report, opts: &PlotOptions) -> Result<String, PlotErr
             report.verdict
         )
     });
-    let fig = draw::Figure {
+    let fig = style::Figure {
         scene: &scene,
         x: &x,
         y: &y,

@@ -21,6 +21,7 @@ use crate::contracts::ContractError;
 use crate::contracts::ContractSensor;
 use crate::expr::{Bound, Expr};
 use crate::geom::BoxN;
+use crate::hybrid::invalid as bad;
 use crate::hybrid::{AgentSpec, Layout, Scenario, ScenarioError};
 use crate::reach::{Requirement, RequirementItem, TimedBox};
 use crate::report::PlotHint;
@@ -74,13 +75,6 @@ impl Loaded {
             Arc::new(ContractSensor::new(Arc::new(learned.contract.clone())));
         self.contract_to_learn = None;
         Ok(Some(learned))
-    }
-}
-
-pub(super) fn bad(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
-    ScenarioError::Invalid {
-        field: field.into(),
-        message: message.into(),
     }
 }
 

@@ -2,11 +2,10 @@
 //! `darepc`, `integrator`), checked with errors that name the key.
 
 use super::budget::{at_most, MAX_REFINEMENTS};
-use super::build::bad;
 use super::perception::Perception;
 use super::spec::{IntegratorFile, VerifyFile};
 use crate::analysis::{DarepcOptions, VerifyOptions};
-use crate::hybrid::{Scenario, ScenarioError};
+use crate::hybrid::{invalid as bad, Scenario, ScenarioError};
 use crate::reach::Integrator;
 
 /// The `darepc` section, checked against the perception it needs.

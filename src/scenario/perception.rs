@@ -19,14 +19,8 @@ use crate::contracts::{
 };
 use crate::contracts::{ContractSensor, ObserverSensor};
 use crate::geom::BoxN;
+use crate::hybrid::invalid as bad;
 use crate::sensors::{PendingContract, Sensor};
-
-fn bad(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
-    ScenarioError::Invalid {
-        field: field.into(),
-        message: message.into(),
-    }
-}
 
 fn number(v: &Value, field: &str) -> Result<f64, ScenarioError> {
     v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {

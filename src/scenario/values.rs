@@ -5,13 +5,7 @@ use serde_json::Value;
 
 use super::ScenarioError;
 use crate::geom::{BoxN, Interval};
-
-fn bad(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
-    ScenarioError::Invalid {
-        field: field.into(),
-        message: message.into(),
-    }
-}
+use crate::hybrid::invalid as bad;
 
 /// An interval from `[lo, hi]` or a number (a point); errors name `field`.
 pub(crate) fn interval_of(v: &Value, field: &str) -> Result<Interval, ScenarioError> {

@@ -5,7 +5,7 @@
 use nalgebra::{Point3, SMatrix, SVector, Vector2, Vector3};
 
 use super::layout::Layout;
-use super::refine::absolute_orientation;
+use super::orient::absolute_orientation;
 use super::{Pose, MAX_NITER};
 use crate::numeric::above;
 use crate::numeric::dense::least_squares_normal;

@@ -66,10 +66,12 @@
 
 mod epnp;
 mod layout;
+mod orient;
 mod p3p;
 mod planar;
 mod ransac;
 mod refine;
+mod starts;
 #[cfg(test)]
 mod tests;
 

@@ -5,7 +5,7 @@
 use nalgebra::{Point3, Vector2, Vector3};
 
 use super::layout::triangle_ratio;
-use super::refine::absolute_orientation;
+use super::orient::absolute_orientation;
 use super::{Pose, TRIPLE_RATIO};
 use crate::numeric::above;
 use crate::numeric::dense::solve_dense;

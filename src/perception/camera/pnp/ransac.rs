@@ -3,8 +3,9 @@
 
 use nalgebra::{Point2, Point3, Vector2, Vector3};
 
-use super::layout::{starts, triangle_ratio, Layout};
+use super::layout::{triangle_ratio, Layout};
 use super::refine::{best_fit, lm};
+use super::starts::starts;
 use super::{Intrinsics, PnpOptions, Pose, CONFIDENCE, LOCAL_LM, SAMPLE_LM, TRIPLE_RATIO};
 use crate::numeric::rng::SplitMix64;
 

@@ -5,31 +5,10 @@ use nalgebra::{
     Matrix3, Matrix6, Point2, Point3, Rotation3, UnitQuaternion, Vector2, Vector3, Vector6,
 };
 
-use super::layout::{starts, Layout};
-use super::{nearest_rotation, Intrinsics, PnpError, Pose};
+use super::layout::Layout;
+use super::starts::starts;
+use super::{Intrinsics, PnpError, Pose};
 use crate::numeric::above;
-
-/// The pose `(R, t)` minimising `Σ |R p_i + t − cam_i|²` (Kabsch).
-pub(super) fn absolute_orientation(world: &[Point3<f64>], cam: &[Vector3<f64>]) -> Option<Pose> {
-    let n = world.len() as f64;
-    let cw = world.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
-    let cc = cam.iter().fold(Vector3::zeros(), |s, p| s + p) / n;
-    let mut h = Matrix3::zeros();
-    for (p, q) in world.iter().zip(cam) {
-        let (a, b) = (q - cc, p.coords - cw);
-        for i in 0..3 {
-            for j in 0..3 {
-                h[(i, j)] += a[i] * b[j];
-            }
-        }
-    }
-    let r = nearest_rotation(&h)?;
-    let t = cc - r * cw;
-    t.iter().all(|v| v.is_finite()).then(|| Pose {
-        rotation: Rotation3::from_matrix_unchecked(r),
-        translation: t,
-    })
-}
 
 /// Sum of squared pixel reprojection errors; `None` if a point is not in front.
 fn sum_sq(
