@@ -169,7 +169,7 @@ enum Command {
     },
     /// Plot a result file.
     Plot {
-        /// A `result.json` written by simulate, verify or falsify.
+        /// A `result.json` written by simulate, verify, falsify or darepc.
         result: PathBuf,
         /// Horizontal variable (`t` or `agent.state`).
         #[arg(long)]

@@ -112,6 +112,11 @@ pub struct PlotOptions {
     pub title: Option<String>,
     /// Most simulation runs drawn.
     pub max_traces: usize,
+    /// Horizontal range `[lo, hi]` (default: the data and the requirement
+    /// boxes near it, padded by 5 %).
+    pub x_range: Option<[f64; 2]>,
+    /// Vertical range `[lo, hi]` (default: as for `x_range`).
+    pub y_range: Option<[f64; 2]>,
 }
 
 impl Default for PlotOptions {
@@ -123,6 +128,8 @@ impl Default for PlotOptions {
             height: 420,
             title: None,
             max_traces: 50,
+            x_range: None,
+            y_range: None,
         }
     }
 }
@@ -290,8 +297,16 @@ pub fn render_svg(report: &Report, opts: &PlotOptions) -> Result<String, PlotErr
         });
     }
     let (mut xr, mut yr) = scene.view_ranges();
+    let given = |r: Option<[f64; 2]>, s: &mut span::Span| {
+        if let Some([lo, hi]) = r {
+            *s = span::Span { lo, hi };
+        }
+    };
+    given(opts.x_range, &mut xr);
+    given(opts.y_range, &mut yr);
     let ratio = xr.width() / yr.width();
-    if same_length_unit(report, x.var, y.var) && (0.2..5.0).contains(&ratio) {
+    let chosen = opts.x_range.is_none() && opts.y_range.is_none();
+    if chosen && same_length_unit(report, x.var, y.var) && (0.2..5.0).contains(&ratio) {
         // Two positions in one length unit and of comparable extent (a top or
         // side view of a course): equal scales, so distances and angles read
         // true. (A 3° glide path would flatten to a line: left alone.)

@@ -377,3 +377,55 @@ fn no_data_and_writing_files() {
         Err(PlotError::NoData { .. })
     ));
 }
+
+/// Given axis ranges replace the chosen view: the ticks run over them, and
+/// a range that cannot be drawn is refused naming its axis.
+#[test]
+fn given_axis_ranges_set_the_view() {
+    let r = vdp(always("osc.x < 3"), 2.0);
+    let base = PlotOptions {
+        x: "t".into(),
+        y: "osc.x".into(),
+        ..Default::default()
+    };
+    let chosen = render_svg(&r, &base).unwrap();
+    let given = render_svg(
+        &r,
+        &PlotOptions {
+            x_range: Some([0.0, 10.0]),
+            y_range: Some([-50.0, 50.0]),
+            ..base.clone()
+        },
+    )
+    .unwrap();
+    well_formed(&given);
+    // The data spans t in [0, 2] and x within a few units: only the given
+    // view has a tick at t = 10 and at x = ±40.
+    // Text contents are lines of their own in the SVG.
+    let labels = |svg: &str| -> Vec<String> { svg.lines().map(|l| l.trim().to_string()).collect() };
+    let (given_labels, chosen_labels) = (labels(&given), labels(&chosen));
+    for tick in ["10", "40", "-40"] {
+        assert!(
+            given_labels.iter().any(|l| l == tick),
+            "tick {tick} missing"
+        );
+        assert!(
+            !chosen_labels.iter().any(|l| l == tick),
+            "tick {tick} in the chosen view"
+        );
+    }
+    for bad in [[1.0, 1.0], [2.0, 1.0], [f64::NAN, 1.0]] {
+        let e = render_svg(
+            &r,
+            &PlotOptions {
+                y_range: Some(bad),
+                ..base.clone()
+            },
+        )
+        .unwrap_err();
+        assert!(
+            matches!(e, PlotError::Range { ref axis, .. } if axis == "osc.x"),
+            "{e}"
+        );
+    }
+}
