@@ -94,10 +94,11 @@ fn bounds_of(partitions: &[Partition], var: &str) -> Result<Vec<VarBound>, Bound
             // Spans are grid steps: none before t0 − (t1 − t0) can overlap.
             let from = key((t0 - (t1 - t0)).max(0.0), 0.0);
             for (_, b) in by_span.range_mut(from..) {
-                if b.t[0] >= reach - slack {
+                let own = b.t[0] == t0 && b.t[1] == t1;
+                if !own && b.t[0] >= reach - slack {
                     break;
                 }
-                if b.t[1] > t0 + slack || (b.t[0] == t0 && b.t[1] == t1) {
+                if own || b.t[1] > t0 + slack {
                     b.lo = b.lo.min(lo);
                     b.hi = b.hi.max(hi);
                 }
