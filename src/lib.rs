@@ -22,6 +22,7 @@ pub mod plot;
 pub mod prelude;
 pub mod reach;
 pub mod report;
+pub mod run;
 pub mod scenario;
 pub mod sensors;
 mod text;

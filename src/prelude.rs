@@ -4,9 +4,10 @@
 //! the registry that lets JSON scenarios name new agent kinds.
 //!
 //! This, with `versa::scenario::{load, from_str}` (JSON scenarios; too
-//! generic as names for a glob import) and `versa::cli` (the command line
-//! with your registry), is the surface programs are meant to use; the
-//! examples and docs/guide.md use nothing else. The engine's modules
+//! generic as names for a glob import), `versa::run::run` (the analyses'
+//! front door) and `versa::cli` (the command line with your registry), is
+//! the surface programs are meant to use; the examples and docs/guide.md use
+//! nothing else. The engine's modules
 //! (`reach::closed_loop`, `reach::dryvr`, `hybrid`'s trees,
 //! `perception::camera`, `analysis::darepc`, …) are public for those who need
 //! them, but they are internals and change as the engine does.
@@ -48,5 +49,6 @@ pub use crate::reach::{
     Tube, TubeBox,
 };
 pub use crate::report::{Detail, Report};
-pub use crate::scenario::{Loaded, Params, Registry};
+pub use crate::run::{Analysis, Driver, Progress, Termination};
+pub use crate::scenario::{Loaded, Params, Registry, Request};
 pub use crate::sensors::{ErrorScript, Ideal, NoisyBox, Scripted, Sensor, SensorError, SensorRun};

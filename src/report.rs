@@ -29,7 +29,7 @@ pub(crate) use thin::keep_indices as thin_indices;
 pub use tubes::{StoredTube, TubeError};
 
 use crate::analysis::{
-    Counterexample, FalsifyResult, SimulateResult, Verdict, VerifyResult, VerifyStats,
+    Counterexample, FalsifyResult, SimulateResult, Termination, Verdict, VerifyResult, VerifyStats,
 };
 use crate::hybrid::{Run, Scenario};
 use crate::reach::{Guarantee, Requirement};
@@ -176,6 +176,9 @@ pub struct Report {
     pub verdict: Verdict,
     /// What the verdict guarantees.
     pub guarantee: Guarantee,
+    /// How the analysis ended (files without it: `completed`).
+    #[serde(default)]
+    pub termination: Termination,
     /// The agents.
     pub agents: Vec<AgentInfo>,
     /// State names per agent id.
@@ -267,6 +270,7 @@ impl Report {
             },
             verdict,
             guarantee,
+            termination: Termination::Completed,
             state_names: agents
                 .iter()
                 .map(|a| (a.id.clone(), a.state_names.clone()))
@@ -289,6 +293,7 @@ impl Report {
     /// tubes, at full detail (see [`Report::compact`]).
     pub fn from_verify(scn: &Scenario, res: VerifyResult, display: &[Run]) -> Report {
         let mut r = Report::base(scn, "verify", res.verdict, res.guarantee);
+        r.termination = res.stats.stopped.into();
         r.summary = Summary {
             nodes: res.stats.nodes,
             transitions: res.stats.transitions,
@@ -328,6 +333,7 @@ impl Report {
     pub fn from_falsify(scn: &Scenario, res: FalsifyResult) -> Report {
         let (verdict, guarantee) = (res.verdict, res.guarantee.clone());
         let mut r = Report::base(scn, "falsify", verdict, guarantee);
+        r.termination = res.stopped.into();
         r.summary = Summary {
             simulations: res.simulations,
             wall_time_s: res.wall_time_s,

@@ -801,7 +801,7 @@ fn darepc_writes_its_result_caches_its_data_and_refuses_a_scenario_without_obser
         "0",
     ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--samples must be at least 1"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--samples: must be at least 1"));
 }
 
 #[test]
@@ -904,4 +904,56 @@ fn the_guides_scenario_does_what_the_guide_says() {
     ]);
     assert!(o.status.success());
     assert_eq!(read_report(&f).verdict, Verdict::Unsafe);
+}
+
+#[test]
+fn a_time_limit_ends_an_analysis_as_unknown_and_the_result_says_so() {
+    let r = analyse("verify", "scenarios/vanderpol.json", &["--time-limit", "0"]);
+    assert_eq!(r.verdict, Verdict::Unknown);
+    assert_eq!(r.termination, versa::run::Termination::TimeLimit);
+    assert!(r.partitions.iter().all(|p| p.verdict == Verdict::Unknown));
+    // `--fail-on unknown` fails it.
+    let d = out_dir("time-limit");
+    let o = versa(&[
+        "verify",
+        "scenarios/vanderpol.json",
+        "--time-limit",
+        "0",
+        "--fail-on",
+        "unknown",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("stopped by the time limit"));
+    for bad in ["-1", "nan", "soon"] {
+        let o = versa(&["verify", "scenarios/vanderpol.json", "--time-limit", bad]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {err}");
+        assert!(err.contains("--time-limit"), "{bad}: {err}");
+    }
+}
+
+#[test]
+fn report_with_returns_the_report_the_command_wrote() {
+    let d = out_dir("report-with");
+    let args = [
+        "versa",
+        "simulate",
+        "scenarios/vanderpol.json",
+        "--runs",
+        "3",
+        "--out",
+        d.to_str().unwrap(),
+    ];
+    let r = versa::cli::report_with(args, &versa::scenario::Registry::with_builtins())
+        .unwrap()
+        .expect("simulate writes a report");
+    assert_eq!(r.traces.len(), 3);
+    assert_eq!(r.traces, read_report(&d).traces);
+    let bad = versa::cli::report_with(
+        ["versa", "simulate"],
+        &versa::scenario::Registry::with_builtins(),
+    );
+    assert!(bad.unwrap_err().to_string().contains("<SCENARIO>"));
 }

@@ -31,6 +31,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::confirm::{confirm, Confirmation};
+use super::stop::{never, StopCheck, Stopped};
 use super::verdict::Verdict;
 use crate::geom::{halton, mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, Run, Scenario};
@@ -132,6 +133,9 @@ pub struct FalsifyResult {
     pub history: Vec<f64>,
     /// Wall-clock time (s).
     pub wall_time_s: f64,
+    /// Why the search stopped before its budget, if it was stopped.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<Stopped>,
     /// The method, in words.
     pub method: String,
 }
@@ -296,7 +300,24 @@ impl Space {
 ///
 /// Fails, naming the setting, when `opts` is invalid ([`FalsifyOptions::validate`]).
 pub fn falsify(scn: &Scenario, opts: &FalsifyOptions) -> Result<FalsifyResult, ReachError> {
-    falsify_in(scn, &scn.init_boxes(), opts, opts.seed.unwrap_or(scn.seed))
+    falsify_until(scn, opts, &never)
+}
+
+/// As [`falsify`], asking `stop` before each cross-entropy generation: when
+/// it says stop, the search ends there with what it found so far (the
+/// result records why in `stopped`).
+pub fn falsify_until(
+    scn: &Scenario,
+    opts: &FalsifyOptions,
+    stop: StopCheck,
+) -> Result<FalsifyResult, ReachError> {
+    search_in(
+        scn,
+        &scn.init_boxes(),
+        opts,
+        opts.seed.unwrap_or(scn.seed),
+        stop,
+    )
 }
 
 /// [`falsify`] over the initial boxes `init` (one per agent), e.g. one
@@ -306,6 +327,17 @@ pub fn falsify_in(
     init: &[BoxN],
     opts: &FalsifyOptions,
     seed: u64,
+) -> Result<FalsifyResult, ReachError> {
+    search_in(scn, init, opts, seed, &never)
+}
+
+/// The search of [`falsify_until`] over `init` with `seed`.
+fn search_in(
+    scn: &Scenario,
+    init: &[BoxN],
+    opts: &FalsifyOptions,
+    seed: u64,
+    stop: StopCheck,
 ) -> Result<FalsifyResult, ReachError> {
     opts.validate()
         .map_err(|m| ReachError::Invalid(format!("falsify.{m}")))?;
@@ -323,7 +355,12 @@ pub fn falsify_in(
     let mut history = vec![best(&search.evaluated)];
     // Cross-entropy generations.
     let mut rng = rng_for(seed, 0xFA15);
+    let mut stopped = None;
     while !search.done() && search.space.dim() > 0 {
+        stopped = stop();
+        if stopped.is_some() {
+            break;
+        }
         search.generation(&mut rng);
         history.push(best(&search.evaluated));
     }
@@ -350,6 +387,7 @@ pub fn falsify_in(
         rejected,
         history,
         wall_time_s: start.elapsed().as_secs_f64(),
+        stopped,
         method: format!(
             "search{perception} {n0} Halton points, then cross-entropy generations of {}",
             opts.population

@@ -11,6 +11,7 @@ mod partition;
 pub mod perception;
 mod recheck;
 pub mod simulate;
+mod stop;
 mod verdict;
 pub mod verify;
 
@@ -18,12 +19,15 @@ pub use bounds::{BoundsError, VarBound};
 pub use confirm::{confirm, Confirmation};
 pub use darepc::{darepc, DarepcOptions, DarepcResult};
 pub use falsify::{
-    falsify, falsify_in, scripted_scenario, AgentErrors, FalsifyOptions, FalsifyResult,
+    falsify, falsify_in, falsify_until, scripted_scenario, AgentErrors, FalsifyOptions,
+    FalsifyResult,
 };
 pub use fresh::{validate_fresh, FreshReport, FreshRuns};
 pub use perception::{ContractSetup, Learned, Perception};
 pub use simulate::{simulate, SimulateOptions, SimulateResult};
+pub use stop::{never, StopCheck, Stopped, Termination};
 pub use verdict::Verdict;
 pub use verify::{
-    points_in_tubes, verify, Counterexample, Partition, VerifyOptions, VerifyResult, VerifyStats,
+    points_in_tubes, verify, verify_until, Counterexample, Partition, VerifyOptions, VerifyResult,
+    VerifyStats,
 };

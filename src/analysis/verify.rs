@@ -18,6 +18,7 @@ use super::confirm::{confirm, Confirmation};
 use super::fresh::{validate_fresh, FreshReport, FreshRuns};
 use super::partition::{bisect, partition_seed, widest};
 use super::recheck::{attack, attackable, recheck, Attack, Found, Recheck, Tubes};
+use super::stop::{never, StopCheck, Stopped};
 use super::verdict::Verdict;
 use crate::geom::{mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, NodeEnd, ReachTree, Run, Scenario};
@@ -92,6 +93,10 @@ pub struct VerifyStats {
     pub simulations: usize,
     /// Wall-clock time in seconds.
     pub wall_time_s: f64,
+    /// Why the refinement stopped before its end, if it did (the partitions
+    /// it did not reach are `unknown`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<Stopped>,
 }
 
 /// The result of `verify`.
@@ -350,6 +355,18 @@ fn unresolved_reason(tree: &ReachTree, tubes: Tubes, sims: usize) -> (String, bo
 /// assert!(render_svg(&report, &opts).unwrap().starts_with("<svg"));
 /// ```
 pub fn verify(scn: &Scenario, opts: &VerifyOptions) -> Result<VerifyResult, ReachError> {
+    verify_until(scn, opts, &never)
+}
+
+/// As [`verify`], asking `stop` before each refinement level: when it says
+/// stop, the partitions of that level and below are `unknown` ("not
+/// analysed"), the result records why in `stats.stopped`, and its verdict
+/// is `safe` only if nothing was left.
+pub fn verify_until(
+    scn: &Scenario,
+    opts: &VerifyOptions,
+    stop: StopCheck,
+) -> Result<VerifyResult, ReachError> {
     opts.validate().map_err(ReachError::Invalid)?;
     let start = Instant::now();
     let root = scn.init_boxes();
@@ -357,6 +374,14 @@ pub fn verify(scn: &Scenario, opts: &VerifyOptions) -> Result<VerifyResult, Reac
     let mut level: Vec<(String, Vec<BoxN>)> = vec![(String::new(), root)];
     let mut depth = 0;
     while !level.is_empty() {
+        if let Some(why) = stop() {
+            search.stats.stopped = Some(why);
+            for (path, init) in level.drain(..) {
+                let p = Partition::new(path, init, Verdict::Unknown, why.reason().into(), None);
+                search.leaves.push(p);
+            }
+            break;
+        }
         level = search.level(scn, level, depth)?;
         depth += 1;
     }
@@ -492,7 +517,12 @@ impl<'a> Search<'a> {
         let mut guarantee = match verdict {
             Verdict::Unsafe => Guarantee::Sound { basis: self.basis },
             Verdict::Unknown => Guarantee::None {
-                reason: "some partitions could be neither proved nor refuted".into(),
+                reason: match self.stats.stopped {
+                    Some(why) => format!(
+                        "the refinement stopped early ({why}): some partitions were not analysed"
+                    ),
+                    None => "some partitions could be neither proved nor refuted".into(),
+                },
             },
             Verdict::Safe => Guarantee::None {
                 reason: String::new(),

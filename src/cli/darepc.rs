@@ -4,41 +4,20 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
-use serde::{Deserialize, Serialize};
+use anyhow::{Context, Result};
 
-use crate::analysis::darepc::{
-    convergence, darepc, validate_runs, DarepcResult, Hooks, Validation,
-};
-use crate::analysis::Verdict;
+use crate::analysis::darepc::convergence;
 use crate::contracts::Dataset;
 use crate::plot::{self, PlotOptions};
 use crate::reach::RequirementItem;
-use crate::report::{fnv1a_hex, Report};
-use crate::report::{DarepcTiming, Detail};
-use crate::scenario::Registry;
+use crate::report::Report;
+use crate::run::{darepc_samples, Analysis};
+use crate::scenario::{Registry, Request};
 
-use super::{load_only, progress, sanitize};
+use super::{driver, load_only, progress, sanitize, Common};
 
-/// What the data cache was drawn with; a cache is reused only when all match.
-#[derive(Debug, PartialEq, Serialize, Deserialize)]
-struct CacheKey {
-    /// Hash of the scenario without the sections that do not change the samples.
-    scenario_hash: String,
-    /// Hash of the `versa` executable: the observer (and its embedded networks) is part of it.
-    binary_hash: String,
-    samples: usize,
-    seed: u64,
-}
-
-/// Settings from the command line.
+/// Settings from the command line besides the common ones.
 pub struct Flags {
-    /// What result.json keeps of the tubes and traces.
-    pub detail: Detail,
-    /// The scenario.
-    pub scenario: PathBuf,
-    /// Output directory.
-    pub out: Option<PathBuf>,
     /// A data file to use instead of sampling.
     pub data: Option<PathBuf>,
     /// Samples over E0.
@@ -55,151 +34,47 @@ pub struct Flags {
     pub pr: Option<f64>,
 }
 
-/// Run `versa darepc`; returns the verdict (`None` for the convergence study).
-pub fn run(f: Flags, registry: &Registry) -> Result<Option<Verdict>> {
-    let t0 = Instant::now();
-    let loaded = load_only(&f.scenario, registry)?;
-    let p = loaded.perception.clone().with_context(|| {
-        format!(
-            "{}: DaRePC needs an agent with an 'observer' and an 'environment'",
-            f.scenario.display()
-        )
-    })?;
-    let setup = p.setup.clone().with_context(|| {
-        format!(
-            "{}: DaRePC learns contracts: add 'contract' settings",
-            f.scenario.display()
-        )
-    })?;
-    let mut opts = loaded.darepc.clone();
-    if let Some(n) = f.samples {
-        if n == 0 {
-            bail!("--samples must be at least 1");
-        }
-        opts.samples = Some(n);
-    }
-    if let Some(n) = f.inside {
-        opts.runs.inside = n;
-    }
-    if let Some(n) = f.outside {
-        opts.runs.outside = n;
-    }
-    if let Some(n) = f.samples {
-        let max = crate::contracts::MAX_SAMPLES;
-        super::budget(
-            &f.scenario,
-            crate::scenario::budget::at_most("--samples", n, max, "samples drawn"),
-        )?;
-    }
-    if f.samples.is_some() || f.inside.is_some() || f.outside.is_some() {
-        super::budget(
-            &f.scenario,
-            crate::scenario::budget::darepc(&loaded.scenario, &p, &opts, "--samples"),
-        )?;
-    }
-    let n = opts.samples.unwrap_or(setup.samples);
-    let dir = f.out.clone().unwrap_or_else(|| {
+/// Run `versa darepc`: the report (`None` for the convergence study).
+pub fn run(common: &Common, f: Flags, registry: &Registry) -> Result<Option<Report>> {
+    let path = &common.scenario;
+    let loaded = load_only(path, registry)?;
+    let dir = common.out.clone().unwrap_or_else(|| {
         PathBuf::from("out")
             .join(sanitize(&loaded.scenario.name))
             .join("darepc")
     });
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let text = std::fs::read(&f.scenario).unwrap_or_default();
-    let hash = fnv1a_hex(&text);
-    // The data: a given file, the cache, or fresh samples over E0.
-    let t = Instant::now();
-    let (data, source) = match &f.data {
-        Some(path) => (Dataset::read_csv(path)?, "file"),
-        None => {
-            let key = CacheKey {
-                scenario_hash: sampling_hash(&text),
-                binary_hash: binary_hash(),
-                samples: n,
-                seed: setup.seed,
-            };
-            let (csv, meta) = (dir.join("data.csv"), dir.join("data.json"));
-            let hit = !f.resample
-                && std::fs::read_to_string(&meta)
-                    .ok()
-                    .and_then(|s| serde_json::from_str::<CacheKey>(&s).ok())
-                    .is_some_and(|k| k == key);
-            if hit {
-                (Dataset::read_csv(&csv)?, "cache")
-            } else {
-                let d = progress::count(
-                    &format!("sampling the observer over E0 ({n})"),
-                    n as u64,
-                    |tick| p.draw(&loaded.scenario, &p.environment, n, setup.seed, tick),
-                )?;
-                d.write_csv(&csv)?;
-                std::fs::write(&meta, serde_json::to_string_pretty(&key)? + "\n")
-                    .with_context(|| format!("cannot write {}", meta.display()))?;
-                (d, "sampled")
-            }
-        }
+    let req = Request::Darepc {
+        samples: f.samples,
+        runs_inside: f.inside,
+        runs_outside: f.outside,
+        data: f.data.clone(),
+        cache: Some(dir.clone()),
+        resample: f.resample,
     };
-    let sampling_s = t.elapsed().as_secs_f64();
-    println!(
-        "versa darepc — {} ({} samples over E0{})",
-        f.scenario.display(),
-        data.len(),
-        match source {
-            "cache" => ", from the cache".to_string(),
-            "file" => format!(", from {}", f.data.as_ref().expect("a file").display()),
-            _ => String::new(),
-        }
-    );
+    let bars = progress::Bars::new();
+    let driver = driver(common, &bars);
+    let at = |e: &dyn std::fmt::Display| anyhow::anyhow!("{}: {e}", path.display());
+    println!("versa darepc — {}", path.display());
     if let Some(rounds) = &f.convergence {
-        let mut learn = setup.learn.clone();
+        let Analysis::Darepc(spec) = loaded.analysis(&req).map_err(|e| at(&e))? else {
+            unreachable!("a darepc request gives DaRePC")
+        };
+        let (data, _) = darepc_samples(&loaded.scenario, &spec, &driver).map_err(|e| at(&e))?;
+        let p = &spec.perception;
+        let mut learn = p.setup.as_ref().expect("checked").learn.clone();
         if let Some(pr) = f.pr {
             learn.pr = pr;
         }
         learn.validate()?;
-        return study(&p, &data, &opts, rounds, &learn, &dir).map(|_| None);
+        return study(p, &data, &spec.options, rounds, &learn, &dir).map(|_| None);
     }
-    let t = Instant::now();
-    let res = progress::steps("DaRePC", opts.validation as u64, |log, tick| {
-        darepc(&loaded.scenario, &p, &data, &opts, &Hooks { log, tick })
-    })?;
-    let analysis_s = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let all_kept = res.environment.kept == res.environment.cells.len();
-    let runs = opts.runs.inside
-        + if res.counterexample.is_some() || all_kept {
-            0
-        } else {
-            opts.runs.outside
-        };
-    let validation = (runs > 0).then(|| {
-        progress::count("validation runs with the observer", runs as u64, |tick| {
-            validate_runs(
-                &loaded.scenario,
-                &p,
-                &res,
-                &opts.runs,
-                loaded.scenario.seed,
-                tick,
-            )
-        })
-    });
-    let validation_runs_s = t.elapsed().as_secs_f64();
-    let timing = DarepcTiming {
-        sampling_s,
-        analysis_s,
-        validation_runs_s,
-        total_s: t0.elapsed().as_secs_f64(),
-        data: source.into(),
-    };
-    let mut report = Report::from_darepc(&loaded.scenario, &res, validation.as_ref(), timing);
-    report.scenario.file = Some(f.scenario.display().to_string());
-    report.scenario.file_hash = Some(hash);
-    report.plot = loaded.plot.clone();
+    let mut report = loaded.run(&req, &driver).map_err(|e| at(&e))?;
     // The file and the figures show the same (compacted) report.
-    report.compact(f.detail);
-    let written = write(&dir, &loaded, &res, &report)?;
-    let timing = &report.darepc.as_ref().expect("a DaRePC report").timing;
-    summary(&res, validation.as_ref(), timing, &written);
-    Ok(Some(res.verdict))
+    report.compact(common.detail());
+    let written = write(&dir, &loaded, &report)?;
+    summary(&report, &written);
+    Ok(Some(report))
 }
 
 /// The convergence study: contracts after the given ShrinkEnv counts, their band plots.
@@ -279,51 +154,9 @@ fn study(
     Ok(())
 }
 
-/// FNV-1a of the running executable (empty when it cannot be read): a
-/// rebuilt `versa` may observe differently, so it does not reuse samples.
-fn binary_hash() -> String {
-    std::env::current_exe()
-        .and_then(std::fs::read)
-        .map(|b| fnv1a_hex(&b))
-        .unwrap_or_default()
-}
-
-/// The hash of the scenario text without the sections sampling does not read
-/// (`description`, `requirement`, `verify`, `simulate`, `falsify`, `plot`, `darepc`,
-/// and the contract's fitting settings; the sample count is part of the key),
-/// so that changing the analysis settings keeps the cached samples.
-fn sampling_hash(text: &[u8]) -> String {
-    match serde_json::from_slice::<serde_json::Value>(text) {
-        Ok(serde_json::Value::Object(mut m)) => {
-            for k in [
-                "description",
-                "requirement",
-                "verify",
-                "simulate",
-                "falsify",
-                "plot",
-                "darepc",
-            ] {
-                m.remove(k);
-            }
-            if let Some(serde_json::Value::Object(c)) = m.get_mut("contract") {
-                for k in ["pr", "epsilon", "delta", "centre", "radius", "validation"] {
-                    c.remove(k);
-                }
-            }
-            fnv1a_hex(serde_json::Value::Object(m).to_string().as_bytes())
-        }
-        _ => fnv1a_hex(text),
-    }
-}
-
 /// Write result.json, the contract and the figures of `report`.
-fn write(
-    dir: &Path,
-    loaded: &crate::scenario::Loaded,
-    res: &DarepcResult,
-    report: &Report,
-) -> Result<Vec<PathBuf>> {
+fn write(dir: &Path, loaded: &crate::scenario::Loaded, report: &Report) -> Result<Vec<PathBuf>> {
+    let res = report.darepc.as_ref().expect("a DaRePC report");
     let mut written = vec![dir.join("result.json"), dir.join("contract.json")];
     crate::report::json::write_file(&written[0], report)
         .with_context(|| format!("cannot write {}", written[0].display()))?;
@@ -393,9 +226,27 @@ fn fmt_start(init: &[Vec<f64>]) -> String {
     agents.join("; ")
 }
 
-fn summary(res: &DarepcResult, v: Option<&Validation>, t: &DarepcTiming, written: &[PathBuf]) {
+/// Print the summary of a DaRePC `report` and the files `written`.
+fn summary(report: &Report, written: &[PathBuf]) {
+    let res = report.darepc.as_ref().expect("a DaRePC report");
+    let (v, t) = (res.runs.as_ref(), &res.timing);
     let s = &res.stats;
-    println!("  verdict: {}", res.verdict);
+    println!(
+        "  {} samples over E0{}",
+        t.samples,
+        match t.data.as_str() {
+            "cache" => ", from the cache",
+            "file" => ", from the data file",
+            _ => "",
+        }
+    );
+    println!("  verdict: {}", report.verdict);
+    if report.termination != crate::run::Termination::Completed {
+        println!(
+            "  ended: {} (what was not analysed is unknown)",
+            report.termination
+        );
+    }
     println!(
         "  RefineState {} times, ShrinkEnv {} times; {} contracts learned; Ẽ keeps {} of {} cells",
         s.refine_state,
@@ -485,7 +336,10 @@ fn summary(res: &DarepcResult, v: Option<&Validation>, t: &DarepcTiming, written
         t.analysis_s,
         t.validation_runs_s
     );
-    println!("  guarantee: {}", super::summary::guarantee(&res.guarantee));
+    println!(
+        "  guarantee: {}",
+        super::summary::guarantee(&report.guarantee)
+    );
     for w in written {
         println!("  wrote {}", w.display());
     }

@@ -29,15 +29,16 @@ mod track;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
+use std::time::Duration;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
-use crate::analysis::{falsify, simulate, verify, SimulateOptions, Verdict};
+use crate::analysis::Verdict;
 use crate::plot::{self, PlotOptions};
-use crate::report::{fnv1a_hex, Detail, Report};
-use crate::scenario::{self, Loaded, Registry};
+use crate::report::{Detail, Report};
+use crate::run::Driver;
+use crate::scenario::{self, Loaded, Registry, Request};
 
 /// Simulation-based reachability for hybrid, vision-in-the-loop control systems.
 #[derive(Parser)]
@@ -199,6 +200,18 @@ struct Common {
     /// Most rows per trace in result.json (min/max decimation; at least 8 per value of a row are kept).
     #[arg(long, default_value_t = 500, conflicts_with = "full_detail", value_parser = clap::value_parser!(u64).range(1..))]
     trace_points: u64,
+    /// Stop the analysis after this many seconds (checked between refinement levels, DaRePC partitions and falsification generations): what is left is `unknown`, and result.json says `"termination": "time-limit"`.
+    #[arg(long, value_name = "SECONDS", value_parser = seconds, allow_hyphen_values = true)]
+    time_limit: Option<f64>,
+}
+
+/// A time limit in seconds: finite and not negative.
+fn seconds(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if (0.0..1e9).contains(&v) => Ok(v),
+        Ok(v) => Err(format!("{v} is not a number of seconds in [0, 1e9)")),
+        Err(_) => Err(format!("'{s}' is not a number of seconds")),
+    }
 }
 
 impl Common {
@@ -253,14 +266,59 @@ where
     }
 }
 
+/// As [`run_with`], returning the report the command wrote (`None` for a
+/// command without one: `check`, `plot`, `render`, `contract`, the
+/// convergence study, `--help`); a usage error is `Err` with clap's message.
+///
+/// ```no_run
+/// use versa::scenario::Registry;
+///
+/// let args = ["versa", "verify", "scenarios/vanderpol.json", "--out", "/tmp/vdp"];
+/// let report = versa::cli::report_with(args, &Registry::with_builtins()).unwrap().unwrap();
+/// println!("{}: {}", report.verdict, report.guarantee);
+/// ```
+pub fn report_with<I, T>(args: I, registry: &Registry) -> Result<Option<Report>>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    match Cli::try_parse_from(args) {
+        Ok(cli) => dispatch(cli.command, registry),
+        Err(e) if !e.use_stderr() => {
+            let _ = e.print();
+            Ok(None)
+        }
+        Err(e) => Err(anyhow::anyhow!("{}", e.render())),
+    }
+}
+
 /// Run a parsed command with the kinds of `registry`; `Err` is bad input or
 /// an I/O failure (exit status 2).
 pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
-    let verdict = match cli.command {
+    let Some(report) = dispatch(cli.command, registry)? else {
+        return Ok(ExitCode::SUCCESS);
+    };
+    let verdict = report.verdict;
+    let fails = match cli.fail_on {
+        None => false,
+        Some(FailOn::Unsafe) => verdict == Verdict::Unsafe,
+        Some(FailOn::Unknown) => verdict != Verdict::Safe,
+    };
+    Ok(if fails {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// Run `command`: the report of an analysis (written with its plots and
+/// summarised), `None` for a command without one.
+fn dispatch(command: Command, registry: &Registry) -> Result<Option<Report>> {
+    let report = match command {
         Command::Check { scenario } => {
             let loaded = load(&scenario, registry)?;
             summary::check(&scenario, &loaded);
-            return Ok(ExitCode::SUCCESS);
+            return Ok(None);
         }
         Command::Darepc {
             common,
@@ -272,12 +330,10 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
             convergence,
             pr,
         } => match darepc::run(
+            &common,
             darepc::Flags {
-                detail: common.detail(),
                 convergence,
                 pr,
-                scenario: common.scenario,
-                out: common.out,
                 data,
                 samples,
                 inside: runs_inside,
@@ -286,17 +342,17 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
             },
             registry,
         )? {
-            Some(v) => v,
+            Some(r) => r,
             // The convergence study has no verdict.
-            None => return Ok(ExitCode::SUCCESS),
+            None => return Ok(None),
         },
         Command::Contract(cmd) => {
             contract::run(cmd, registry)?;
-            return Ok(ExitCode::SUCCESS);
+            return Ok(None);
         }
         Command::Observer(cmd) => {
             observer::run(cmd, registry)?;
-            return Ok(ExitCode::SUCCESS);
+            return Ok(None);
         }
         Command::Render {
             scenario,
@@ -310,11 +366,11 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
             render::run(
                 registry, &scenario, state, env, out, keypoints, detect, grid,
             )?;
-            return Ok(ExitCode::SUCCESS);
+            return Ok(None);
         }
         Command::KeypointData { out, n, seed } => {
             keypoint_data::run(&out, n, seed)?;
-            return Ok(ExitCode::SUCCESS);
+            return Ok(None);
         }
         Command::Plot { result, x, y, out } => {
             let text = std::fs::read_to_string(&result)
@@ -334,28 +390,10 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
             })?;
             std::fs::write(&out, svg).with_context(|| format!("cannot write {}", out.display()))?;
             println!("wrote {}", out.display());
-            return Ok(ExitCode::SUCCESS);
+            return Ok(None);
         }
         Command::Simulate { common, runs, seed } => {
-            let loaded = load(&common.scenario, registry)?;
-            let opts = SimulateOptions {
-                runs: runs.unwrap_or(loaded.simulate.runs),
-                seed: seed.or(loaded.simulate.seed),
-            };
-            if opts.runs == 0 {
-                bail!("--runs must be at least 1");
-            }
-            if let Some(n) = runs {
-                budget(
-                    &common.scenario,
-                    scenario::budget::simulate(&loaded.scenario, n, "--runs"),
-                )?;
-            }
-            let start = Instant::now();
-            let res = progress::spin("simulating", || simulate(&loaded.scenario, &opts));
-            let report =
-                Report::from_simulate(&loaded.scenario, res, start.elapsed().as_secs_f64());
-            finish(&common, &loaded, report)?
+            analyse_and_write(&common, registry, Request::Simulate { runs, seed })?
         }
         Command::Verify {
             common,
@@ -363,87 +401,20 @@ pub(crate) fn run(cli: Cli, registry: &Registry) -> Result<ExitCode> {
             samples,
             max_refinements,
         } => {
-            let loaded = load(&common.scenario, registry)?;
-            let mut opts = loaded.verify.clone();
-            if let Some(m) = method {
-                opts.method = m;
-            }
-            if let Some(s) = samples {
-                let max = crate::reach::dryvr::MAX_RANDOM_SAMPLES;
-                budget(
-                    &common.scenario,
-                    scenario::budget::at_most("--samples", s, max, "random samples per tube"),
-                )?;
-                opts.dryvr.random_samples = s;
-            }
-            if let Some(m) = max_refinements {
-                let max = scenario::budget::MAX_REFINEMENTS;
-                budget(
-                    &common.scenario,
-                    scenario::budget::at_most(
-                        "--max-refinements",
-                        m,
-                        max,
-                        "each refinement can double the partitions",
-                    ),
-                )?;
-                opts.max_refinements = m;
-            }
-            opts.dryvr
-                .validate()
-                .map_err(|m| anyhow::anyhow!("{}: verify: {m}", common.scenario.display()))?;
-            budget(
-                &common.scenario,
-                scenario::budget::verify(&loaded.scenario, &opts, loaded.display_runs, "--samples"),
-            )?;
-            let res = progress::spin("verifying", || verify(&loaded.scenario, &opts))?;
-            let display = simulate(
-                &loaded.scenario,
-                &SimulateOptions {
-                    runs: loaded.display_runs,
-                    seed: Some(loaded.scenario.seed),
-                },
-            );
-            let report = Report::from_verify(&loaded.scenario, res, &display.runs);
-            finish(&common, &loaded, report)?
+            let req = Request::Verify {
+                method,
+                samples,
+                max_refinements,
+            };
+            analyse_and_write(&common, registry, req)?
         }
         Command::Falsify {
             common,
-            budget: budget_flag,
+            budget,
             seed,
-        } => {
-            let loaded = load(&common.scenario, registry)?;
-            let mut opts = loaded.falsify.clone();
-            if let Some(b) = budget_flag {
-                opts.budget = b;
-            }
-            if seed.is_some() {
-                opts.seed = seed;
-            }
-            opts.validate()
-                .map_err(|m| anyhow::anyhow!("falsify: {m}"))?;
-            if let Some(b) = budget_flag {
-                budget(
-                    &common.scenario,
-                    scenario::budget::falsify(&loaded.scenario, b, "--budget"),
-                )?;
-            }
-            let res = progress::spin("falsifying", || falsify(&loaded.scenario, &opts))
-                .map_err(|e| anyhow::anyhow!("{}: {e}", common.scenario.display()))?;
-            let report = Report::from_falsify(&loaded.scenario, res);
-            finish(&common, &loaded, report)?
-        }
+        } => analyse_and_write(&common, registry, Request::Falsify { budget, seed })?,
     };
-    let fails = match cli.fail_on {
-        None => false,
-        Some(FailOn::Unsafe) => verdict == Verdict::Unsafe,
-        Some(FailOn::Unknown) => verdict != Verdict::Safe,
-    };
-    Ok(if fails {
-        ExitCode::from(1)
-    } else {
-        ExitCode::SUCCESS
-    })
+    Ok(Some(report))
 }
 
 /// Whether `text` looks like the result file of `versa darepc`.
@@ -460,16 +431,35 @@ fn load_only(path: &Path, registry: &Registry) -> Result<Loaded> {
 /// Load a scenario file and learn the contract a `contract` sensor without a file waits for (with progress).
 fn load(path: &Path, registry: &Registry) -> Result<Loaded> {
     let mut loaded = load_only(path, registry)?;
-    if let Some(setup) = loaded.perception.as_ref().and_then(|p| p.setup.clone()) {
-        if loaded.contract_to_learn.is_some() {
-            let total = (setup.samples + setup.validation) as u64;
-            progress::count("learning the contract", total, |tick| {
-                loaded.learn_contract(tick)
-            })
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        }
-    }
+    loaded
+        .learn_pending(&Driver::new(&progress::Bars::new()))
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(loaded)
+}
+
+/// Load the scenario of `common` and run `req` on it through the library's
+/// front door, with progress bars, the time limit and the file as provenance.
+fn analyse(common: &Common, registry: &Registry, req: &Request) -> Result<(Loaded, Report)> {
+    let path = &common.scenario;
+    let loaded = load(path, registry)?;
+    let bars = progress::Bars::new();
+    let driver = driver(common, &bars);
+    let report = loaded
+        .run(req, &driver)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok((loaded, report))
+}
+
+/// The driver of `common`'s analysis: progress on `bars`, its time limit,
+/// the scenario file as provenance.
+fn driver<'a>(common: &Common, bars: &'a progress::Bars) -> Driver<'a> {
+    let path = &common.scenario;
+    let text = std::fs::read(path).unwrap_or_default();
+    let driver = Driver::new(bars).source(path.display().to_string(), text);
+    match common.time_limit {
+        Some(s) => driver.time_limit(Duration::from_secs_f64(s)),
+        None => driver,
+    }
 }
 
 /// A budget check of a command-line override, as a load error would read.
@@ -477,12 +467,15 @@ fn budget(path: &Path, r: Result<(), crate::hybrid::ScenarioError>) -> Result<()
     r.map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
-/// Write the result file and plots, print the summary; returns the verdict.
-fn finish(common: &Common, loaded: &Loaded, mut report: Report) -> Result<Verdict> {
-    let text = std::fs::read(&common.scenario).unwrap_or_default();
-    report.scenario.file = Some(common.scenario.display().to_string());
-    report.scenario.file_hash = Some(fnv1a_hex(&text));
-    report.plot = loaded.plot.clone();
+/// [`analyse`], then write the result file and plots and print the summary.
+fn analyse_and_write(common: &Common, registry: &Registry, req: Request) -> Result<Report> {
+    let (loaded, report) = analyse(common, registry, &req)?;
+    finish(common, &loaded, report)
+}
+
+/// Write the result file and plots (compacted to the flags' detail), print
+/// the summary; returns the report as written.
+fn finish(common: &Common, loaded: &Loaded, mut report: Report) -> Result<Report> {
     report.compact(common.detail());
     let dir = common
         .out
@@ -509,7 +502,7 @@ fn finish(common: &Common, loaded: &Loaded, mut report: Report) -> Result<Verdic
         written.push(path);
     }
     summary::print(&report, &written);
-    Ok(report.verdict)
+    Ok(report)
 }
 
 fn sanitize(s: &str) -> String {

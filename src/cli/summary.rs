@@ -40,6 +40,12 @@ pub fn print(r: &Report, written: &[PathBuf]) {
     let file = r.scenario.file.as_deref().unwrap_or("");
     println!("versa {} — {} ({file})", r.analysis, r.scenario.name);
     println!("  verdict      {}", r.verdict);
+    if r.termination != crate::analysis::Termination::Completed {
+        println!(
+            "  ended        {} (what was not analysed is unknown)",
+            r.termination
+        );
+    }
     println!("  guarantee    {}", guarantee(&r.guarantee));
     for a in &r.agents {
         if let Some(text) = &a.assumption {

@@ -97,8 +97,11 @@ pub struct DarepcTiming {
     pub validation_runs_s: f64,
     /// Everything.
     pub total_s: f64,
-    /// `sampled`, `cache` or `file`.
+    /// Where the samples over E0 came from: `sampled`, `cache`, `file` or `given` (a program's own).
     pub data: String,
+    /// How many samples over E0 the analysis started from (files without it: 0).
+    #[serde(default)]
+    pub samples: usize,
 }
 
 impl Report {
@@ -112,6 +115,7 @@ impl Report {
         timing: DarepcTiming,
     ) -> Report {
         let mut r = Report::base(scn, "darepc", res.verdict, res.guarantee.clone());
+        r.termination = res.stats.stopped.into();
         let checked: Vec<_> = validation
             .map(|v| v.inside.iter().chain(&v.outside).collect())
             .unwrap_or_default();

@@ -11,6 +11,7 @@ mod options;
 mod params;
 mod perception;
 mod registry;
+mod request;
 mod runway;
 pub mod spec;
 mod values;
@@ -19,6 +20,7 @@ pub use build::Loaded;
 pub use params::{AgentFactory, ObserverContext, ObserverFactory, Params};
 pub use perception::{ContractSetup, Learned, Perception};
 pub use registry::Registry;
+pub use request::{LoadedRunError, Request};
 
 use std::path::Path;
 

@@ -230,3 +230,48 @@ pub(super) fn integrator(f: &IntegratorFile) -> Result<Integrator, ScenarioError
         )),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every leaf of `v` with its path.
+    fn leaves(v: &serde_json::Value, path: String, out: &mut Vec<(String, serde_json::Value)>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for (k, x) in m {
+                    leaves(x, format!("{path}.{k}"), out);
+                }
+            }
+            x => out.push((path, x.clone())),
+        }
+    }
+
+    /// Every setting of `VerifyOptions` can be set from a scenario file's
+    /// `verify` section: a file with every key away from its default moves
+    /// every field (a new field not wired to the file fails here).
+    #[test]
+    fn every_verify_setting_is_reachable_from_the_file() {
+        let file: VerifyFile = serde_json::from_value(serde_json::json!({
+            "method": "dryvr-pw", "samples": 17, "axis_samples": false, "corner_limit": 3,
+            "factor": 1.5, "epsilon": 0.2, "delta": 0.1, "max_refinements": 5,
+            "counterexample_sims": 9, "segment_periods": 4, "display_runs": 2,
+            "random_corners": 6, "designed_errors": false, "error_blocks": 3,
+            "attack_budget": 11, "fresh": {"epsilon": 0.05, "delta": 0.02}
+        }))
+        .unwrap();
+        let set = serde_json::to_value(verify_options(&file).unwrap()).unwrap();
+        let default = serde_json::to_value(VerifyOptions::default()).unwrap();
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        leaves(&set, String::new(), &mut a);
+        leaves(&default, String::new(), &mut b);
+        assert_eq!(a.len(), b.len());
+        // A file does not choose `stop_at_counterexample`, and the bloat
+        // follows the method's name (`dryvr-pw` is pointwise).
+        for ((path, x), (_, y)) in a.iter().zip(&b) {
+            if path != ".stop_at_counterexample" && path != ".dryvr.bloat" {
+                assert_ne!(x, y, "verify{path} cannot be set from the file");
+            }
+        }
+    }
+}

@@ -22,7 +22,7 @@ impl Refinement<'_> {
         let (contract, validation) = self.validate_contract(seed)?;
         let mut verdict = if self.counterexample.is_some() {
             Verdict::Unsafe
-        } else if self.unresolved.is_empty() {
+        } else if self.unresolved.is_empty() && self.stats.stopped.is_none() {
             Verdict::Safe
         } else {
             Verdict::Unknown
@@ -43,6 +43,14 @@ impl Refinement<'_> {
             fresh = Some(f);
         }
         let guarantee = match self.counterexample.as_ref().and_then(|c| c.run.as_ref()) {
+            _ if verdict == Verdict::Unknown && self.stats.stopped.is_some() => {
+                let why = self.stats.stopped.expect("stopped");
+                crate::reach::Guarantee::None {
+                    reason: format!(
+                        "the refinement stopped early ({why}): some partitions were not analysed"
+                    ),
+                }
+            }
             // A concrete run conforming to M refutes "safe under M" outright.
             Some(run) if verdict == Verdict::Unsafe => {
                 conforming_guarantee(run, &conformance_statement(&contract, &validation))
@@ -97,28 +105,31 @@ impl Refinement<'_> {
     /// and those still queued when a counterexample ended the analysis.
     fn partitions(&mut self) -> Vec<Partition> {
         let last = self.learner.version;
+        let (ended, unexplored) = match self.stats.stopped {
+            Some(why) => (format!("the analysis stopped early ({why})"), why.reason()),
+            None => (
+                "a counterexample ended the analysis".to_string(),
+                "not analysed: a counterexample was found first",
+            ),
+        };
         let mut partitions: Vec<Partition> = std::mem::take(&mut self.proved)
             .into_iter()
             .map(|p| {
                 let reason = if p.version == last {
                     "every tube box satisfies R with the final contract".into()
                 } else {
-                    format!("every tube box satisfies R with an earlier contract (version {} of {last}); not checked again, a counterexample ended the analysis", p.version)
+                    format!("every tube box satisfies R with an earlier contract (version {} of {last}); not checked again, {ended}", p.version)
                 };
                 Partition::new(p.path, p.init, Verdict::Safe, reason, Some(p.tree))
             })
             .chain(std::mem::take(&mut self.unresolved).into_iter().map(|(p, _)| p))
             .chain(self.refuted.take())
             .collect();
-        partitions.extend(std::mem::take(&mut self.queue).into_iter().map(|p| {
-            Partition::new(
-                p.path,
-                p.init,
-                Verdict::Unknown,
-                "not analysed: a counterexample was found first".into(),
-                None,
-            )
-        }));
+        partitions.extend(
+            std::mem::take(&mut self.queue)
+                .into_iter()
+                .map(|p| Partition::new(p.path, p.init, Verdict::Unknown, unexplored.into(), None)),
+        );
         partitions.sort_by(|a, b| a.path.cmp(&b.path));
         partitions
     }

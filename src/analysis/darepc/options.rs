@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::experiment::ValidationOptions;
 use crate::analysis::fresh::FreshRuns;
+use crate::analysis::stop::{never, StopCheck};
 use crate::analysis::verify::VerifyOptions;
 use crate::contracts::ContractError;
 use crate::reach::{DryvrOptions, ReachError};
@@ -109,12 +110,16 @@ pub enum DarepcError {
     Reach(#[from] ReachError),
 }
 
-/// Callbacks for progress: a message per step, and validation samples done.
+/// Callbacks for progress (a message per step, validation samples done) and
+/// for stopping early.
 pub struct Hooks<'a> {
     /// Called with a one-line description of each step.
     pub log: &'a (dyn Fn(&str) + Sync),
     /// Called with the number of validation samples finished.
     pub tick: &'a (dyn Fn(u64) + Sync),
+    /// Asked before each partition is analysed: `Some` ends the refinement
+    /// there (what is left is `unknown`).
+    pub stop: StopCheck<'a>,
 }
 
 impl Hooks<'_> {
@@ -123,6 +128,7 @@ impl Hooks<'_> {
         Hooks {
             log: &|_| {},
             tick: &|_| {},
+            stop: &never,
         }
     }
 }

@@ -107,7 +107,15 @@ impl<'a> Refinement<'a> {
 
     /// Analyse the queue until it is empty; break at a counterexample.
     fn drain(&mut self) -> ControlFlow<()> {
-        while let Some(p) = self.queue.pop_front() {
+        while !self.queue.is_empty() {
+            if let Some(why) = (self.hooks.stop)() {
+                self.log(&format!("stopped: {why}"));
+                self.stats.stopped = Some(why);
+                return ControlFlow::Break(());
+            }
+            let Some(p) = self.queue.pop_front() else {
+                break;
+            };
             let t = Instant::now();
             let out = analyse(
                 self.scn,

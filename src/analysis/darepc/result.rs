@@ -85,6 +85,9 @@ pub struct DarepcStats {
     pub validation_s: f64,
     /// Wall-clock seconds of the analysis (without drawing the training data).
     pub wall_time_s: f64,
+    /// Why the refinement stopped before its end, if it did.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<crate::analysis::stop::Stopped>,
 }
 
 /// The result of DaRePC.
