@@ -25,6 +25,7 @@ pub mod report;
 pub mod run;
 pub mod scenario;
 pub mod sensors;
+pub mod setting;
 mod text;
 
 /// The README's examples, run as doctests so they never rot.

@@ -162,7 +162,7 @@ fn overrides_meet_the_file_in_one_place_with_errors_naming_them() {
         budget: Some(0),
         seed: None,
     });
-    assert!(e.contains("budget must be at least 1"), "{e}");
+    assert!(e.contains("falsify.budget: must be at least 1"), "{e}");
     assert!(err(Request::darepc()).contains("DaRePC needs an agent with an 'observer'"));
     // Overrides win over the file.
     let Analysis::Verify(v) = loaded

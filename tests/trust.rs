@@ -284,7 +284,7 @@ fn falsify_searches_the_sensors_errors() {
     )
     .unwrap_err();
     assert!(
-        e.to_string().contains("falsify.budget must be at least 1"),
+        e.to_string().contains("falsify.budget: must be at least 1"),
         "{e}"
     );
 }

@@ -38,6 +38,7 @@ use crate::hybrid::{simulate_run, Run, Scenario};
 use crate::reach::adversary::sign_patterns;
 use crate::reach::{Guarantee, ReachError};
 use crate::sensors::{scriptable_dims, ErrorScript, Scripted};
+use crate::setting::SettingError;
 
 pub use super::counterexample::AgentErrors;
 use super::counterexample::Counterexample;
@@ -77,22 +78,22 @@ impl Default for FalsifyOptions {
 }
 
 impl FalsifyOptions {
-    /// Check the settings; the message names the bad one.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Check the settings; the error names the bad one.
+    pub fn validate(&self) -> Result<(), SettingError> {
         if self.budget == 0 {
-            return Err("budget must be at least 1".into());
+            return Err(SettingError::new("budget", "must be at least 1"));
         }
         if !(0.0..=1.0).contains(&self.initial_fraction) {
-            return Err(format!(
-                "initial_fraction must be in [0, 1], got {}",
-                self.initial_fraction
+            return Err(SettingError::new(
+                "initial_fraction",
+                format!("must be in [0, 1], got {}", self.initial_fraction),
             ));
         }
         if self.population < 2 {
-            return Err("population must be at least 2".into());
+            return Err(SettingError::new("population", "must be at least 2"));
         }
         if self.blocks == 0 {
-            return Err("blocks must be at least 1".into());
+            return Err(SettingError::new("blocks", "must be at least 1"));
         }
         Ok(())
     }
@@ -340,7 +341,7 @@ fn search_in(
     stop: StopCheck,
 ) -> Result<FalsifyResult, ReachError> {
     opts.validate()
-        .map_err(|m| ReachError::Invalid(format!("falsify.{m}")))?;
+        .map_err(|e| ReachError::Invalid(e.under("falsify").to_string()))?;
     let start = Instant::now();
     let mut search = Search {
         scn,

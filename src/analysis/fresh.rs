@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::partition::{GridPoint, Partition};
 use super::simulate::random_run;
 use crate::hybrid::{ReachTree, Run, Scenario};
+use crate::setting::SettingError;
 
 /// Settings of the fresh-run validation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -43,20 +44,29 @@ impl Default for FreshRuns {
 pub const MAX_FRESH_RUNS: usize = 1_000_000;
 
 impl FreshRuns {
-    /// Check the settings; the message names the bad one.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Check the settings; the error names the bad one.
+    pub fn validate(&self) -> Result<(), SettingError> {
         if !(self.epsilon > 0.0 && self.epsilon < 1.0) {
-            return Err(format!("epsilon must be in (0, 1), got {}", self.epsilon));
+            return Err(SettingError::new(
+                "epsilon",
+                format!("must be in (0, 1), got {}", self.epsilon),
+            ));
         }
         if !(self.delta > 0.0 && self.delta < 1.0) {
-            return Err(format!("delta must be in (0, 1), got {}", self.delta));
+            return Err(SettingError::new(
+                "delta",
+                format!("must be in (0, 1), got {}", self.delta),
+            ));
         }
         if self.count() > MAX_FRESH_RUNS {
-            return Err(format!(
-                "epsilon {} and delta {} ask for {} fresh runs; at most {MAX_FRESH_RUNS} are allowed",
-                self.epsilon,
-                self.delta,
-                self.count()
+            return Err(SettingError::new(
+                "epsilon",
+                format!(
+                    "epsilon {} and delta {} ask for {} fresh runs; at most {MAX_FRESH_RUNS} are allowed",
+                    self.epsilon,
+                    self.delta,
+                    self.count()
+                ),
             ));
         }
         Ok(())

@@ -23,7 +23,8 @@ use super::verdict::Verdict;
 use crate::geom::{mix, rng_for, BoxN};
 use crate::hybrid::{simulate_run, NodeEnd, ReachTree, Run, Scenario};
 use crate::reach::dryvr::sample_plan;
-use crate::reach::{DryvrOptions, Guarantee, ReachError};
+use crate::reach::{DryvrOptions, FreshEvidence, Guarantee, ReachError, ReachMethod, SafeEvidence};
+use crate::setting::SettingError;
 
 pub use super::counterexample::Counterexample;
 pub use super::partition::{points_in_tubes, Partition};
@@ -67,11 +68,11 @@ impl Default for VerifyOptions {
 }
 
 impl VerifyOptions {
-    /// Check the settings; the message names the bad one.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Check the settings; the error names the bad one.
+    pub fn validate(&self) -> Result<(), SettingError> {
         crate::reach::check_method(&self.method, &self.dryvr)?;
-        self.dryvr.validate().map_err(|m| format!("dryvr.{m}"))?;
-        self.fresh.validate().map_err(|m| format!("fresh.{m}"))
+        self.dryvr.validate().map_err(|e| e.under("dryvr"))?;
+        self.fresh.validate().map_err(|e| e.under("fresh"))
     }
 }
 
@@ -367,7 +368,8 @@ pub fn verify_until(
     opts: &VerifyOptions,
     stop: StopCheck,
 ) -> Result<VerifyResult, ReachError> {
-    opts.validate().map_err(ReachError::Invalid)?;
+    opts.validate()
+        .map_err(|e| ReachError::Invalid(e.under("verify").to_string()))?;
     let start = Instant::now();
     let root = scn.init_boxes();
     let mut search = Search::new(opts, &root);
@@ -530,25 +532,26 @@ impl<'a> Search<'a> {
         };
         let mut stats = self.stats;
         if verdict == Verdict::Safe {
-            // The tubes come from their own samples: validate them on fresh runs.
-            let fresh = validate_fresh(scn, &leaves, &self.opts.fresh, mix(scn.seed, 0xF2E5));
-            stats.simulations += fresh.runs;
-            match fresh.escape {
-                None => {
-                    guarantee = dryvr_guarantee(
-                        &leaves,
-                        (&self.opts.method, &self.opts.dryvr),
-                        stats.tubes,
-                        &fresh,
-                    )
-                }
-                Some(why) => {
-                    verdict = Verdict::Unknown;
-                    guarantee = Guarantee::None {
-                        reason: format!(
-                            "every tube box satisfies the requirement, but the tubes fail their validation: {why}"
-                        ),
-                    };
+            let method = crate::reach::method(&self.opts.method, &self.opts.dryvr)
+                .expect("the method was checked before the reach");
+            if method.encloses() {
+                guarantee = safe_guarantee(&leaves, &*method, stats.tubes, None);
+            } else {
+                // The tubes come from their own samples: validate them on fresh runs.
+                let fresh = validate_fresh(scn, &leaves, &self.opts.fresh, mix(scn.seed, 0xF2E5));
+                stats.simulations += fresh.runs;
+                match &fresh.escape {
+                    None => {
+                        guarantee = safe_guarantee(&leaves, &*method, stats.tubes, Some(&fresh))
+                    }
+                    Some(why) => {
+                        verdict = Verdict::Unknown;
+                        guarantee = Guarantee::None {
+                            reason: format!(
+                                "every tube box satisfies the requirement, but the tubes fail their validation: {why}"
+                            ),
+                        };
+                    }
                 }
             }
         }
@@ -564,32 +567,29 @@ impl<'a> Search<'a> {
     }
 }
 
-/// The guarantee of a `safe` verdict whose tubes passed the fresh-run validation `fresh`.
-pub(crate) fn dryvr_guarantee(
+/// The guarantee of a `safe` verdict on `leaves`' tubes from `method`
+/// (`tubes` of them), with the fresh-run validation `fresh` they passed if
+/// the method does not enclose.
+pub(crate) fn safe_guarantee(
     leaves: &[Partition],
-    (method, d): (&str, &DryvrOptions),
+    method: &dyn ReachMethod,
     tubes: usize,
-    fresh: &FreshReport,
+    fresh: Option<&FreshReport>,
 ) -> Guarantee {
-    let samples = leaves
+    let min_samples = leaves
         .iter()
         .filter_map(|p| p.tree.as_ref().map(|t| t.samples))
         .min()
         .unwrap_or(0);
-    let random = d.random_count();
-    let statement = format!(
-        "{}; the tubes were built from their own sample simulations (at least {samples} per tube, {random} of them uniformly random) and every box satisfies the requirement",
-        fresh.statement()
-    );
-    Guarantee::Probabilistic {
-        method: method.into(),
-        samples,
-        random_samples: random,
-        epsilon: Some(fresh.epsilon),
-        delta: Some(fresh.delta),
+    method.safe_guarantee(&SafeEvidence {
         tubes,
-        fresh_runs: fresh.runs,
-        distribution: fresh.distribution.clone(),
-        statement,
-    }
+        min_samples,
+        fresh: fresh.map(|f| FreshEvidence {
+            runs: f.runs,
+            epsilon: f.epsilon,
+            delta: f.delta,
+            distribution: f.distribution.clone(),
+            statement: f.statement(),
+        }),
+    })
 }

@@ -79,6 +79,15 @@ pub(crate) fn io(path: &std::path::Path, e: impl std::fmt::Display) -> ContractE
     }
 }
 
+impl From<crate::setting::SettingError> for ContractError {
+    fn from(e: crate::setting::SettingError) -> ContractError {
+        ContractError::Invalid {
+            field: e.field,
+            message: e.message,
+        }
+    }
+}
+
 impl ContractError {
     pub(crate) fn invalid(field: impl Into<String>, message: impl Into<String>) -> ContractError {
         ContractError::Invalid {

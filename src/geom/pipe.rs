@@ -12,6 +12,7 @@ use parry3d_f64::shape::{Capsule, Cuboid};
 use serde::{Deserialize, Serialize};
 
 use super::Truth;
+use crate::setting::SettingError;
 
 /// A box obstacle: centre, half-extents in its own frame, and a yaw about z.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -108,27 +109,31 @@ fn as_cuboid(lo: [f64; 3], hi: [f64; 3]) -> (Isometry3<f64>, Cuboid) {
 }
 
 impl Pipe {
-    /// Check the geometry; the message names the bad part.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Check the geometry; the error names the bad part (`radius`, `path`, `obstacles[i]`).
+    pub fn validate(&self) -> Result<(), SettingError> {
+        let bad = |k: &str, m: String| Err(SettingError::new(k, m));
         if self.path.len() < 2 {
-            return Err("path needs at least two points".into());
+            return bad("path", "needs at least two points".into());
         }
         if !(self.radius.is_finite() && self.radius > 0.0) {
-            return Err(format!("radius must be positive, got {}", self.radius));
+            return bad("radius", format!("must be positive, got {}", self.radius));
         }
         if self.radius > MAX_COORD {
-            return Err(format!(
-                "radius must be at most {} m, got {}",
-                super::num(MAX_COORD),
-                super::num(self.radius)
-            ));
+            return bad(
+                "radius",
+                format!(
+                    "must be at most {} m, got {}",
+                    super::num(MAX_COORD),
+                    super::num(self.radius)
+                ),
+            );
         }
         let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite() && x.abs() <= MAX_COORD);
         if !self.path.iter().all(finite) {
-            return Err(format!(
-                "path points must be finite, within ±{} m",
-                super::num(MAX_COORD)
-            ));
+            return bad(
+                "path",
+                format!("points must be finite, within ±{} m", super::num(MAX_COORD)),
+            );
         }
         for (i, o) in self.obstacles.iter().enumerate() {
             if !finite(&o.centre)
@@ -138,10 +143,13 @@ impl Pipe {
                     .iter()
                     .all(|h| h.is_finite() && *h > 0.0 && *h <= MAX_COORD)
             {
-                return Err(format!(
-                    "obstacles[{i}]: needs a finite centre (within ±{0} m), a finite yaw and positive half-extents (at most {0} m)",
-                    super::num(MAX_COORD)
-                ));
+                return bad(
+                    &format!("obstacles[{i}]"),
+                    format!(
+                        "needs a finite centre (within ±{0} m), a finite yaw and positive half-extents (at most {0} m)",
+                        super::num(MAX_COORD)
+                    ),
+                );
             }
         }
         Ok(())

@@ -234,9 +234,7 @@ impl ScenarioBuilder {
             }
             _ => {}
         }
-        self.integrator
-            .validate()
-            .map_err(|m| invalid("integrator", m))
+        self.integrator.validate().map_err(ScenarioError::from)
     }
 
     /// Check agent `i` (`a`): its id, states, initial box and mode, its

@@ -36,6 +36,13 @@ impl From<crate::agents::AgentError> for ScenarioError {
     }
 }
 
+impl From<crate::setting::SettingError> for ScenarioError {
+    /// A setting out of range: its key is the field.
+    fn from(e: crate::setting::SettingError) -> ScenarioError {
+        invalid(e.field, e.message)
+    }
+}
+
 impl From<crate::geom::GeomError> for ScenarioError {
     /// A box or interval that cannot be built: field `box`.
     fn from(e: crate::geom::GeomError) -> ScenarioError {

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::agents::{Agent, Dynamics, Flow};
+use crate::setting::SettingError;
 
 /// How a continuous plant is integrated over one analysis step.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -46,16 +47,16 @@ impl Default for Integrator {
 }
 
 impl Integrator {
-    /// Check the settings; the message names the bad one.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Check the settings; the error names the bad one (`integrator.substeps`, …).
+    pub fn validate(&self) -> Result<(), SettingError> {
+        let bad = |k: &str, m: String| Err(SettingError::new(k, m).under("integrator"));
         match *self {
-            Integrator::Rk4 { substeps: 0 } => Err("integrator.substeps must be at least 1".into()),
-            Integrator::Rk45 { rtol, atol }
-                if !(rtol.is_finite() && rtol > 0.0 && atol.is_finite() && atol > 0.0) =>
-            {
-                Err(format!(
-                    "integrator.rtol and integrator.atol must be positive (got {rtol}, {atol})"
-                ))
+            Integrator::Rk4 { substeps: 0 } => bad("substeps", "must be at least 1".into()),
+            Integrator::Rk45 { rtol, .. } if !(rtol.is_finite() && rtol > 0.0) => {
+                bad("rtol", format!("must be positive, got {rtol}"))
+            }
+            Integrator::Rk45 { atol, .. } if !(atol.is_finite() && atol > 0.0) => {
+                bad("atol", format!("must be positive, got {atol}"))
             }
             _ => Ok(()),
         }

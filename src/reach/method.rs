@@ -12,11 +12,13 @@ use std::fmt;
 
 use super::closed_loop::{BoxPredicate, ModeReach, ModeReacher};
 use super::dryvr::{Bloat, DryvrOptions};
+use super::guarantee::Guarantee;
 use super::integrate::Integrator;
 use super::ReachError;
 use crate::agents::Agent;
 use crate::geom::BoxN;
 use crate::sensors::Sensor;
+use crate::setting::SettingError;
 
 /// One agent's sampled-data closed loop in one analysis: what a method reaches.
 #[derive(Clone, Copy)]
@@ -42,6 +44,19 @@ pub trait ReachMethod: Send + Sync + fmt::Debug {
     /// does not sample).
     fn random_samples(&self) -> usize;
 
+    /// Whether every tube this method returns encloses every behaviour the
+    /// model allows, by construction. A method that does not (a sampled
+    /// one, the default) has the tubes of a `safe` verdict validated on
+    /// fresh runs, and its guarantee rests on them.
+    fn encloses(&self) -> bool {
+        false
+    }
+
+    /// What a `safe` verdict on this method's tubes claims, given what it
+    /// rests on (the tubes, their samples and, for a method that does not
+    /// enclose, the fresh-run validation they passed).
+    fn safe_guarantee(&self, evidence: &SafeEvidence) -> Guarantee;
+
     /// The tube of `mode` of `lp` from the box `init` at grid index `k0` to
     /// `k_end` (seeded `seed`). A method may stop after the first box on
     /// which `until` holds (the reach tree cuts the node there).
@@ -58,6 +73,32 @@ pub trait ReachMethod: Send + Sync + fmt::Debug {
     ) -> Result<ModeReach, ReachError>;
 }
 
+/// What a `safe` verdict rests on, for [`ReachMethod::safe_guarantee`].
+#[derive(Clone, Debug, Default)]
+pub struct SafeEvidence {
+    /// Tubes computed.
+    pub tubes: usize,
+    /// The fewest sample simulations behind one tube.
+    pub min_samples: usize,
+    /// The fresh-run validation the tubes passed (methods that do not enclose).
+    pub fresh: Option<FreshEvidence>,
+}
+
+/// Fresh runs (not used to build the tubes) that all stayed inside them.
+#[derive(Clone, Debug, Default)]
+pub struct FreshEvidence {
+    /// Runs drawn.
+    pub runs: usize,
+    /// The bound on the probability that a random run leaves the tubes.
+    pub epsilon: f64,
+    /// One minus the confidence of that bound.
+    pub delta: f64,
+    /// The distribution the runs were drawn from, in words.
+    pub distribution: String,
+    /// The statement they support, in words.
+    pub statement: String,
+}
+
 /// DryVR's discrepancy bloating from sample simulations, with its settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dryvr(pub DryvrOptions);
@@ -72,6 +113,28 @@ impl ReachMethod for Dryvr {
 
     fn random_samples(&self) -> usize {
         self.0.random_count()
+    }
+
+    fn safe_guarantee(&self, e: &SafeEvidence) -> Guarantee {
+        let random = self.random_samples();
+        let samples = e.min_samples;
+        let (fresh_statement, fresh) = match &e.fresh {
+            Some(f) => (f.statement.clone(), Some(f)),
+            None => ("no fresh runs validated the tubes".to_string(), None),
+        };
+        Guarantee::Probabilistic {
+            method: self.name().into(),
+            samples,
+            random_samples: random,
+            epsilon: fresh.map(|f| f.epsilon),
+            delta: fresh.map(|f| f.delta),
+            tubes: e.tubes,
+            fresh_runs: fresh.map_or(0, |f| f.runs),
+            distribution: fresh.map(|f| f.distribution.clone()).unwrap_or_default(),
+            statement: format!(
+                "{fresh_statement}; the tubes were built from their own sample simulations (at least {samples} per tube, {random} of them uniformly random) and every box satisfies the requirement"
+            ),
+        }
     }
 
     fn reach_mode(
@@ -141,13 +204,18 @@ pub fn method(name: &str, settings: &DryvrOptions) -> Result<Box<dyn ReachMethod
 
 /// Check that `name` is a method and that `settings.bloat` does not
 /// contradict it (the bloat is chosen by the name); the message names the key.
-pub fn check_method(name: &str, settings: &DryvrOptions) -> Result<(), String> {
-    method(name, settings).map_err(|e| format!("method: {e}"))?;
+pub fn check_method(name: &str, settings: &DryvrOptions) -> Result<(), SettingError> {
+    if !METHODS.iter().any(|m| m.name == name) {
+        return Err(SettingError::new("method", unknown_method(name)));
+    }
     let implied = Dryvr(settings.clone());
     if settings.bloat != Bloat::default() && name != implied.name() {
-        return Err(format!(
-            "dryvr.bloat: the bloat is chosen by the method name: set method to '{}' (it is '{name}')",
-            implied.name()
+        return Err(SettingError::new(
+            "dryvr.bloat",
+            format!(
+                "the bloat is chosen by the method name: set method to '{}' (it is '{name}')",
+                implied.name()
+            ),
         ));
     }
     Ok(())

@@ -17,8 +17,8 @@ pub use dryvr::{Bloat, DryvrOptions};
 pub use guarantee::Guarantee;
 pub use integrate::{Integrator, Stepper};
 pub use method::{
-    check_method, method, method_names, unknown_method, ClosedLoop, Dryvr, MethodEntry,
-    ReachMethod, METHODS,
+    check_method, method, method_names, unknown_method, ClosedLoop, Dryvr, FreshEvidence,
+    MethodEntry, ReachMethod, SafeEvidence, METHODS,
 };
 pub use requirement::{BoundRequirement, Requirement, RequirementItem, TimedBox};
 pub use tube::{Tube, TubeBox};

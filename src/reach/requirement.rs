@@ -161,7 +161,7 @@ impl Requirement {
                         piece: 0,
                         message,
                     };
-                    pipe.validate().map_err(bad)?;
+                    pipe.validate().map_err(|e| bad(format!("pipe.{e}")))?;
                     let mut slots = [0; 3];
                     for (k, name) in pipe.vars.iter().enumerate() {
                         let var = parse_var(name).ok_or_else(|| {

@@ -132,7 +132,7 @@ pub fn build(
     if file.simulate.runs == 0 {
         return Err(bad("simulate.runs", "must be at least 1"));
     }
-    file.falsify.validate().map_err(|m| bad("falsify", m))?;
+    file.falsify.validate().map_err(|e| e.under("falsify"))?;
     let display_runs = file.verify.display_runs.unwrap_or(10);
     {
         let grid = assemble(specs.clone())?;
@@ -458,7 +458,7 @@ fn requirement(r: &RequirementFile, layout: &Layout) -> Result<Requirement, Scen
         items.push(RequirementItem::Boxes(pieces));
     }
     if let Some(pipe) = &r.pipe {
-        pipe.validate().map_err(|m| bad("requirement.pipe", m))?;
+        pipe.validate().map_err(|e| e.under("requirement.pipe"))?;
         for (k, name) in pipe.vars.iter().enumerate() {
             if !is_state_var(name, layout) {
                 return Err(bad(

@@ -59,6 +59,6 @@ pub fn lab_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioErro
     }
     let model = default_model(LabScene::new(&Course::lab()), o);
     let cam = LabCamera::new(Arc::new(model), c.state_names, c.observed)
-        .map_err(|m| p.sibling_error("observes", m))?;
+        .map_err(|e| p.sibling_error(&e.field, e.message))?;
     Ok(Arc::new(cam))
 }

@@ -176,9 +176,9 @@ pub(super) fn verify_options(v: &VerifyFile) -> Result<VerifyOptions, ScenarioEr
     }
     if let Some(f) = &v.fresh {
         o.fresh = f.clone();
-        o.fresh.validate().map_err(|m| bad("verify.fresh", m))?;
+        o.fresh.validate().map_err(|e| e.under("verify.fresh"))?;
     }
-    o.dryvr.validate().map_err(|m| bad("verify", m))?;
+    o.dryvr.validate().map_err(|e| e.under("verify"))?;
     if o.dryvr.random_count() == 0 && !o.dryvr.axis_samples {
         return Err(bad(
             "verify.samples",

@@ -132,7 +132,7 @@ impl Loaded {
                     at_most("--max-refinements", m, MAX_REFINEMENTS, why)?;
                     opts.max_refinements = m;
                 }
-                opts.validate().map_err(|m| bad("verify", m))?;
+                opts.validate().map_err(|e| e.under("verify"))?;
                 budget::verify(scn, &opts, self.display_runs, "--samples")?;
                 Ok(Analysis::Verify(VerifySpec {
                     options: opts,
@@ -145,7 +145,7 @@ impl Loaded {
                     opts.budget = b;
                 }
                 opts.seed = seed.or(opts.seed);
-                opts.validate().map_err(|m| bad("falsify", m))?;
+                opts.validate().map_err(|e| e.under("falsify"))?;
                 if let Some(b) = *b {
                     budget::falsify(scn, b, "--budget")?;
                 }

@@ -32,9 +32,12 @@ impl Refinement<'_> {
             .iter()
             .filter_map(|p| p.tree.as_ref().map(|t| t.tubes))
             .sum();
-        // The tubes come from their own samples: validate them on fresh runs under M.
+        // Tubes that are not enclosures come from their own samples:
+        // validate them on fresh runs under M.
+        let encloses =
+            crate::reach::method(&self.opts.method, &self.opts.dryvr).is_ok_and(|m| m.encloses());
         let mut fresh = None;
-        if verdict == Verdict::Safe {
+        if verdict == Verdict::Safe && !encloses {
             let f = self.validate_tubes(&partitions);
             if let Some(why) = &f.escape {
                 self.log(&format!("fresh-run validation failed: {why}"));

@@ -5,7 +5,7 @@ use crate::analysis::counterexample::Counterexample;
 use crate::analysis::fresh::FreshReport;
 use crate::analysis::partition::Partition;
 use crate::analysis::verdict::Verdict;
-use crate::analysis::verify::dryvr_guarantee;
+use crate::analysis::verify::safe_guarantee;
 use crate::contracts::{Conformance, Contract};
 use crate::reach::Guarantee;
 
@@ -51,20 +51,24 @@ pub(super) fn guarantee(
         .min()
         .unwrap_or(0);
     match (verdict, fresh) {
-        (Verdict::Safe, Some(fresh)) => {
-            let Guarantee::Probabilistic {
-                samples,
-                random_samples,
-                epsilon,
-                delta,
-                fresh_runs,
-                distribution,
-                statement,
-                ..
-            } = dryvr_guarantee(partitions, (&opts.method, &opts.dryvr), tubes, fresh)
-            else {
-                unreachable!("a DryVR guarantee is probabilistic")
-            };
+        (Verdict::Safe, _) => {
+            let method = crate::reach::method(&opts.method, &opts.dryvr)
+                .expect("the method was checked before the reach");
+            let (samples, random_samples, epsilon, delta, fresh_runs, distribution, statement) =
+                match safe_guarantee(partitions, &*method, tubes, fresh) {
+                    Guarantee::Probabilistic {
+                        samples,
+                        random_samples,
+                        epsilon,
+                        delta,
+                        fresh_runs,
+                        distribution,
+                        statement,
+                        ..
+                    } => (samples, random_samples, epsilon, delta, fresh_runs, distribution, statement),
+                    // An enclosing method: the tubes need no fresh runs.
+                    other => (samples, method.random_samples(), None, None, 0, String::new(), other.to_string()),
+                };
             Guarantee::Probabilistic {
                 method: "darepc".into(),
                 samples,
@@ -93,7 +97,7 @@ pub(super) fn guarantee(
                 "with the contract sensor M, X_c is refuted: either its tube lies entirely outside R at some time (every run from X_c whose observations lie in M(x) violates R, if the tubes hold), or a concrete run from X_c whose every observation lies in M(x) violates R (its error sequence is recorded); {pc}. This is a counterexample under M, a candidate for the real observer: simulate it from X_c under Ẽ to confirm it"
             ),
         },
-        (Verdict::Safe, None) | (Verdict::Unknown, _) => Guarantee::None {
+        (Verdict::Unknown, _) => Guarantee::None {
             reason: match fresh.and_then(|f| f.escape.as_ref()) {
                 Some(why) => format!(
                     "every partition's tubes satisfy R with M, but the tubes fail their validation on fresh runs under M: {why}"

@@ -87,14 +87,11 @@ impl DarepcOptions {
                 "must be at least 1",
             ));
         }
-        crate::reach::check_method(&self.method, &self.dryvr)
-            .map_err(|m| ContractError::invalid("verify", m))?;
-        self.dryvr
-            .validate()
-            .map_err(|m| ContractError::invalid("verify", m))?;
+        crate::reach::check_method(&self.method, &self.dryvr).map_err(|e| e.under("verify"))?;
+        self.dryvr.validate().map_err(|e| e.under("verify"))?;
         self.fresh
             .validate()
-            .map_err(|m| ContractError::invalid("verify.fresh", m))
+            .map_err(|e| e.under("verify.fresh").into())
     }
 }
 

@@ -6,6 +6,7 @@ use super::filter::{image_seed, LabModel, Motion, ParticleFilter, Pose};
 use super::view::LabLighting;
 use crate::contracts::{Observer, ObserverRun};
 use crate::sensors::SensorError;
+use crate::setting::SettingError;
 
 /// The quadrotor states the filter estimates, in its pose order.
 pub const POSE_STATES: [&str; 4] = ["x", "y", "z", "psi"];
@@ -38,12 +39,14 @@ impl LabCamera {
         model: Arc<LabModel>,
         state_names: &[String],
         observed: &[usize],
-    ) -> Result<LabCamera, String> {
+    ) -> Result<LabCamera, SettingError> {
         let find = |n: &str| {
-            state_names
-                .iter()
-                .position(|s| s == n)
-                .ok_or_else(|| format!("the lab camera needs the state '{n}' (a quadrotor agent)"))
+            state_names.iter().position(|s| s == n).ok_or_else(|| {
+                SettingError::new(
+                    "observes",
+                    format!("the lab camera needs the state '{n}' (a quadrotor agent)"),
+                )
+            })
         };
         let mut pose = [0; 4];
         let mut motion = [0; 4];
@@ -55,9 +58,12 @@ impl LabCamera {
             .iter()
             .map(|&i| {
                 pose.iter().position(|&p| p == i).ok_or_else(|| {
-                    format!(
-                        "the lab camera estimates x, y, z, psi, not '{}'",
-                        state_names[i]
+                    SettingError::new(
+                        "observes",
+                        format!(
+                            "the lab camera estimates x, y, z, psi, not '{}'",
+                            state_names[i]
+                        ),
                     )
                 })
             })

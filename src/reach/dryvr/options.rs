@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::setting::SettingError;
+
 /// The bloating function fitted to the sensitivities.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -96,34 +98,54 @@ impl DryvrOptions {
         }
     }
 
-    /// Check the settings; the message names the bad one.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Check the settings; the error names the bad one.
+    pub fn validate(&self) -> Result<(), SettingError> {
         if !(self.factor.is_finite() && self.factor >= 1.0) {
-            return Err(format!("factor must be >= 1, got {}", self.factor));
+            return Err(SettingError::new(
+                "factor",
+                format!("must be >= 1, got {}", self.factor),
+            ));
         }
         if let Some(e) = self.epsilon {
             if !(e > 0.0 && e < 1.0) {
-                return Err(format!("epsilon must be in (0, 1), got {e}"));
+                return Err(SettingError::new(
+                    "epsilon",
+                    format!("must be in (0, 1), got {e}"),
+                ));
             }
         }
         if let Some(d) = self.delta {
             if !(d > 0.0 && d < 1.0) {
-                return Err(format!("delta must be in (0, 1), got {d}"));
+                return Err(SettingError::new(
+                    "delta",
+                    format!("must be in (0, 1), got {d}"),
+                ));
             }
         }
         if self.epsilon.is_some() != self.delta.is_some() {
-            return Err("epsilon and delta must be given together".into());
+            let (given, missing) = if self.epsilon.is_some() {
+                ("epsilon", "delta")
+            } else {
+                ("delta", "epsilon")
+            };
+            return Err(SettingError::new(
+                missing,
+                format!("must be given with {given} (they set the random samples together)"),
+            ));
         }
         if self.segment_periods == 0 {
-            return Err("segment_periods must be at least 1".into());
+            return Err(SettingError::new("segment_periods", "must be at least 1"));
         }
         if self.error_blocks == 0 {
-            return Err("error_blocks must be at least 1".into());
+            return Err(SettingError::new("error_blocks", "must be at least 1"));
         }
         if self.random_count() > MAX_RANDOM_SAMPLES {
-            return Err(format!(
-                "epsilon and delta ask for {} random samples per tube; at most {MAX_RANDOM_SAMPLES} are allowed",
-                self.random_count()
+            return Err(SettingError::new(
+                "epsilon",
+                format!(
+                    "epsilon and delta ask for {} random samples per tube; at most {MAX_RANDOM_SAMPLES} are allowed",
+                    self.random_count()
+                ),
             ));
         }
         Ok(())
