@@ -116,111 +116,11 @@ impl Figure<'_> {
             root.fill(&WHITE).map_err(err)?;
             let (xr, yr) = (frame.xr, frame.yr);
             let mut chart = self.chart(&root, xr, yr, frame.y_area)?;
-            let (dx, dy) = (tick_decimals(xr, TICKS), tick_decimals(yr, TICKS));
-            let fx = |v: &f64| fmt_tick(*v, dx);
-            let fy = |v: &f64| fmt_tick(*v, dy);
-            chart
-                .configure_mesh()
-                .x_desc(self.x.label.as_str())
-                .y_desc(self.y.label.as_str())
-                .x_labels(TICKS)
-                .y_labels(TICKS)
-                .x_label_formatter(&fx)
-                .y_label_formatter(&fy)
-                .label_style((FONT, LABEL_SIZE))
-                .axis_desc_style((FONT, DESC_SIZE))
-                .light_line_style(TRANSPARENT)
-                .bold_line_style(BLACK.mix(0.08))
-                .axis_style(INK)
-                .draw()
-                .map_err(err)?;
-
-            let rect = |r: &Rect, style: ShapeStyle| {
-                r.clip(xr, yr)
-                    .map(|c| Rectangle::new([(c.x[0], c.y[1]), (c.x[1], c.y[0])], style))
-            };
-            let red = VIOLET_RED.mix(0.16).filled();
-            chart
-                .draw_series(shading.iter().filter_map(|r| rect(r, red)))
-                .map_err(err)?;
-
-            let s = self.scene;
-            let req_fill = REQ_BLUE.mix(0.08).filled();
-            let req_edge = REQ_BLUE.mix(0.9).stroke_width(2);
-            chart
-                .draw_series(s.req_boxes.iter().filter_map(|r| rect(r, req_fill)))
-                .map_err(err)?;
-            chart
-                .draw_series(s.req_boxes.iter().filter_map(|r| rect(r, req_edge)))
-                .map_err(err)?;
-            chart
-                .draw_series(
-                    s.pipe
-                        .iter()
-                        .map(|p| Polygon::new(p.clone(), REQ_BLUE.mix(0.12).filled())),
-                )
-                .map_err(err)?;
-            chart
-                .draw_series(
-                    s.obstacles
-                        .iter()
-                        .map(|p| Polygon::new(p.clone(), INK.mix(0.75).filled())),
-                )
-                .map_err(err)?;
-
-            for (k, r) in &s.tubes {
-                let c = tube_colour(*k);
-                let boxes = [
-                    rect(r, c.mix(TUBE_FILL).filled()),
-                    rect(r, c.mix(TUBE_EDGE).stroke_width(1)),
-                ];
-                chart
-                    .draw_series(boxes.into_iter().flatten())
-                    .map_err(err)?;
-            }
-
-            // Clipped near the view, so that the dashes stay few.
-            let near = |s: Span| Span {
-                lo: s.lo - s.width(),
-                hi: s.hi + s.width(),
-            };
-            if let Some(r) = s.init.and_then(|r| r.clip(near(xr), near(yr))) {
-                let corners = vec![
-                    (r.x[0], r.y[0]),
-                    (r.x[1], r.y[0]),
-                    (r.x[1], r.y[1]),
-                    (r.x[0], r.y[1]),
-                    (r.x[0], r.y[0]),
-                ];
-                chart
-                    .draw_series(DashedLineSeries::new(corners, 5, 3, INK.stroke_width(2)))
-                    .map_err(err)?;
-            }
-
-            for t in &s.traces {
-                let style = if t.violating {
-                    VIOLET_RED.mix(0.85).stroke_width(1)
-                } else {
-                    SIM_GREY.mix(0.7).stroke_width(1)
-                };
-                for seg in &t.segments {
-                    chart
-                        .draw_series(LineSeries::new(seg.iter().copied(), style))
-                        .map_err(err)?;
-                }
-            }
-            for seg in &s.counterexample {
-                chart
-                    .draw_series(LineSeries::new(seg.iter().copied(), WHITE.stroke_width(5)))
-                    .map_err(err)?;
-                chart
-                    .draw_series(LineSeries::new(
-                        seg.iter().copied(),
-                        VIOLET_RED.stroke_width(3),
-                    ))
-                    .map_err(err)?;
-            }
-
+            self.draw_mesh(&mut chart, xr, yr)?;
+            self.draw_regions(&mut chart, xr, yr, shading)?;
+            self.draw_tubes(&mut chart, xr, yr)?;
+            self.draw_init(&mut chart, xr, yr)?;
+            self.draw_runs(&mut chart)?;
             // Close the frame: top and right edges (the axes draw the others).
             let edge = vec![(xr.lo, yr.hi), (xr.hi, yr.hi), (xr.hi, yr.lo)];
             chart
@@ -238,4 +138,140 @@ impl Figure<'_> {
         }
         Ok(buf)
     }
+
+    /// The axes, their labels and ticks, and the bold grid lines.
+    fn draw_mesh(&self, chart: &mut Chart, xr: Span, yr: Span) -> Result<(), Err> {
+        let (dx, dy) = (tick_decimals(xr, TICKS), tick_decimals(yr, TICKS));
+        let fx = |v: &f64| fmt_tick(*v, dx);
+        let fy = |v: &f64| fmt_tick(*v, dy);
+        chart
+            .configure_mesh()
+            .x_desc(self.x.label.as_str())
+            .y_desc(self.y.label.as_str())
+            .x_labels(TICKS)
+            .y_labels(TICKS)
+            .x_label_formatter(&fx)
+            .y_label_formatter(&fy)
+            .label_style((FONT, LABEL_SIZE))
+            .axis_desc_style((FONT, DESC_SIZE))
+            .light_line_style(TRANSPARENT)
+            .bold_line_style(BLACK.mix(0.08))
+            .axis_style(INK)
+            .draw()
+            .map_err(err)
+    }
+
+    /// The violation shading, the requirement boxes, the pipe and the obstacles.
+    fn draw_regions(
+        &self,
+        chart: &mut Chart,
+        xr: Span,
+        yr: Span,
+        shading: &[Rect],
+    ) -> Result<(), Err> {
+        let rect = |r: &Rect, style: ShapeStyle| clipped_rect(r, xr, yr, style);
+        let red = VIOLET_RED.mix(0.16).filled();
+        chart
+            .draw_series(shading.iter().filter_map(|r| rect(r, red)))
+            .map_err(err)?;
+
+        let s = self.scene;
+        let req_fill = REQ_BLUE.mix(0.08).filled();
+        let req_edge = REQ_BLUE.mix(0.9).stroke_width(2);
+        chart
+            .draw_series(s.req_boxes.iter().filter_map(|r| rect(r, req_fill)))
+            .map_err(err)?;
+        chart
+            .draw_series(s.req_boxes.iter().filter_map(|r| rect(r, req_edge)))
+            .map_err(err)?;
+        chart
+            .draw_series(
+                s.pipe
+                    .iter()
+                    .map(|p| Polygon::new(p.clone(), REQ_BLUE.mix(0.12).filled())),
+            )
+            .map_err(err)?;
+        chart
+            .draw_series(
+                s.obstacles
+                    .iter()
+                    .map(|p| Polygon::new(p.clone(), INK.mix(0.75).filled())),
+            )
+            .map_err(err)?;
+        Ok(())
+    }
+
+    /// The tube boxes, filled and outlined in their mode's colour.
+    fn draw_tubes(&self, chart: &mut Chart, xr: Span, yr: Span) -> Result<(), Err> {
+        for (k, r) in &self.scene.tubes {
+            let c = tube_colour(*k);
+            let boxes = [
+                clipped_rect(r, xr, yr, c.mix(TUBE_FILL).filled()),
+                clipped_rect(r, xr, yr, c.mix(TUBE_EDGE).stroke_width(1)),
+            ];
+            chart
+                .draw_series(boxes.into_iter().flatten())
+                .map_err(err)?;
+        }
+        Ok(())
+    }
+
+    /// The initial set, dashed (clipped near the view, so that the dashes stay few).
+    fn draw_init(&self, chart: &mut Chart, xr: Span, yr: Span) -> Result<(), Err> {
+        let near = |s: Span| Span {
+            lo: s.lo - s.width(),
+            hi: s.hi + s.width(),
+        };
+        if let Some(r) = self.scene.init.and_then(|r| r.clip(near(xr), near(yr))) {
+            let corners = vec![
+                (r.x[0], r.y[0]),
+                (r.x[1], r.y[0]),
+                (r.x[1], r.y[1]),
+                (r.x[0], r.y[1]),
+                (r.x[0], r.y[0]),
+            ];
+            chart
+                .draw_series(DashedLineSeries::new(corners, 5, 3, INK.stroke_width(2)))
+                .map_err(err)?;
+        }
+        Ok(())
+    }
+
+    /// The simulation traces (violating ones red) and the counterexample on a white halo.
+    fn draw_runs(&self, chart: &mut Chart) -> Result<(), Err> {
+        let s = self.scene;
+        for t in &s.traces {
+            let style = if t.violating {
+                VIOLET_RED.mix(0.85).stroke_width(1)
+            } else {
+                SIM_GREY.mix(0.7).stroke_width(1)
+            };
+            for seg in &t.segments {
+                chart
+                    .draw_series(LineSeries::new(seg.iter().copied(), style))
+                    .map_err(err)?;
+            }
+        }
+        for seg in &s.counterexample {
+            chart
+                .draw_series(LineSeries::new(seg.iter().copied(), WHITE.stroke_width(5)))
+                .map_err(err)?;
+            chart
+                .draw_series(LineSeries::new(
+                    seg.iter().copied(),
+                    VIOLET_RED.stroke_width(3),
+                ))
+                .map_err(err)?;
+        }
+        Ok(())
+    }
+}
+
+/// The figure's chart on its SVG drawing area.
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// `r` clipped to the view `xr` × `yr` as a rectangle in `style`, if any of it is in view.
+fn clipped_rect(r: &Rect, xr: Span, yr: Span, style: ShapeStyle) -> Option<Rectangle<(f64, f64)>> {
+    r.clip(xr, yr)
+        .map(|c| Rectangle::new([(c.x[0], c.y[1]), (c.x[1], c.y[0])], style))
 }

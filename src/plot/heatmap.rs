@@ -2,6 +2,8 @@
 //! parameters: one value per cell, coloured on a (log or linear) scale with
 //! a colour bar, the value printed in each cell, and the nominal cell outlined.
 
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::style::{err, FONT, INK};
@@ -129,14 +131,6 @@ pub fn error_map_svg(map: &ErrorMap, value: MapValue, title: &str) -> Result<Str
 pub(crate) fn draw_grid(g: &Grid) -> Result<String, PlotError> {
     let (a0, a1) = (g.edges_a[0], *g.edges_a.last().expect("edges"));
     let (b0, b1) = (g.edges_b[0], *g.edges_b.last().expect("edges"));
-    let cols = g.edges_a.len() - 1;
-    let cell = |i: usize| {
-        let (r, c) = (i / cols, i % cols);
-        [
-            (g.edges_a[c], g.edges_b[r]),
-            (g.edges_a[c + 1], g.edges_b[r + 1]),
-        ]
-    };
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (820, 590)).into_drawing_area();
@@ -163,72 +157,8 @@ pub(crate) fn draw_grid(g: &Grid) -> Result<String, PlotError> {
             .draw()
             .map_err(err)
             .map_err(PlotError::Draw)?;
-        let small = cols > 12;
-        for (i, v) in g.values.iter().enumerate() {
-            let Some(v) = *v else {
-                chart
-                    .draw_series(std::iter::once(Rectangle::new(
-                        cell(i),
-                        RGBColor(0xee, 0xee, 0xee).stroke_width(1),
-                    )))
-                    .map_err(err)
-                    .map_err(PlotError::Draw)?;
-                continue;
-            };
-            let fill = if v.is_finite() {
-                colour((g.scale)(v)).filled()
-            } else {
-                RGBColor(0xdd, 0xdd, 0xdd).filled()
-            };
-            let [(x0, y0), (x1, y1)] = cell(i);
-            chart
-                .draw_series(std::iter::once(Rectangle::new(cell(i), fill)))
-                .map_err(err)
-                .map_err(PlotError::Draw)?;
-            if v.is_finite() {
-                let t = (g.scale)(v);
-                let ink = if t > 0.6 { BLACK } else { WHITE };
-                let style = TextStyle::from((FONT, if small { 9.0 } else { 12.0 }).into_font())
-                    .color(&ink)
-                    .pos(plotters::style::text_anchor::Pos::new(
-                        plotters::style::text_anchor::HPos::Center,
-                        plotters::style::text_anchor::VPos::Center,
-                    ));
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        (g.text)(v),
-                        (0.5 * (x0 + x1), 0.5 * (y0 + y1)),
-                        style,
-                    )))
-                    .map_err(err)
-                    .map_err(PlotError::Draw)?;
-            }
-        }
-        if !g.highlight.0.is_empty() {
-            let gold = RGBColor(0xf0, 0xb4, 0x00);
-            chart
-                .draw_series(
-                    g.highlight
-                        .0
-                        .iter()
-                        .map(|&i| Rectangle::new(cell(i), gold.stroke_width(2))),
-                )
-                .map_err(err)
-                .map_err(PlotError::Draw)?
-                .label(g.highlight.1)
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 14, y + 5)], gold.stroke_width(2))
-                });
-        }
-        chart
-            .draw_series(std::iter::once(Rectangle::new(
-                cell(g.nominal),
-                ShapeStyle::from(&RED).stroke_width(3),
-            )))
-            .map_err(err)
-            .map_err(PlotError::Draw)?
-            .label("nominal cell")
-            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], RED.stroke_width(2)));
+        draw_cells(&mut chart, g)?;
+        draw_outlines(&mut chart, g)?;
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.85))
@@ -238,25 +168,7 @@ pub(crate) fn draw_grid(g: &Grid) -> Result<String, PlotError> {
             .draw()
             .map_err(err)
             .map_err(PlotError::Draw)?;
-        // Colour bar.
-        let steps = 40;
-        let (_, h) = bar.dim_in_pixel();
-        let (top, bottom) = (60i32, h as i32 - 60);
-        for s in 0..steps {
-            let t = s as f64 / (steps - 1) as f64;
-            let y1 = bottom - ((bottom - top) as f64 * s as f64 / steps as f64) as i32;
-            let y0 = bottom - ((bottom - top) as f64 * (s + 1) as f64 / steps as f64) as i32;
-            bar.draw(&Rectangle::new([(10, y0), (34, y1)], colour(t).filled()))
-                .map_err(err)
-                .map_err(PlotError::Draw)?;
-        }
-        let font = (FONT, 13.0).into_font().color(&INK);
-        bar.draw(&Text::new(g.bar.1.clone(), (8, top - 18), font.clone()))
-            .map_err(err)
-            .map_err(PlotError::Draw)?;
-        bar.draw(&Text::new(g.bar.0.clone(), (8, bottom + 6), font.clone()))
-            .map_err(err)
-            .map_err(PlotError::Draw)?;
+        draw_colour_bar(&bar, g)?;
         footer
             .draw(&Text::new(
                 g.footer.clone(),
@@ -268,6 +180,118 @@ pub(crate) fn draw_grid(g: &Grid) -> Result<String, PlotError> {
         root.present().map_err(err).map_err(PlotError::Draw)?;
     }
     Ok(svg)
+}
+
+/// The heat map's chart on its SVG drawing area.
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The corners of cell `i` of `g` (row-major, row = second parameter).
+fn cell(g: &Grid, i: usize) -> [(f64, f64); 2] {
+    let cols = g.edges_a.len() - 1;
+    let (r, c) = (i / cols, i % cols);
+    [
+        (g.edges_a[c], g.edges_b[r]),
+        (g.edges_a[c + 1], g.edges_b[r + 1]),
+    ]
+}
+
+/// Every cell: blank, grey (no data) or coloured with its value printed in it.
+fn draw_cells(chart: &mut Chart, g: &Grid) -> Result<(), PlotError> {
+    let small = g.edges_a.len() - 1 > 12;
+    for (i, v) in g.values.iter().enumerate() {
+        let Some(v) = *v else {
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    cell(g, i),
+                    RGBColor(0xee, 0xee, 0xee).stroke_width(1),
+                )))
+                .map_err(err)
+                .map_err(PlotError::Draw)?;
+            continue;
+        };
+        let fill = if v.is_finite() {
+            colour((g.scale)(v)).filled()
+        } else {
+            RGBColor(0xdd, 0xdd, 0xdd).filled()
+        };
+        let [(x0, y0), (x1, y1)] = cell(g, i);
+        chart
+            .draw_series(std::iter::once(Rectangle::new(cell(g, i), fill)))
+            .map_err(err)
+            .map_err(PlotError::Draw)?;
+        if v.is_finite() {
+            let t = (g.scale)(v);
+            let ink = if t > 0.6 { BLACK } else { WHITE };
+            let style = TextStyle::from((FONT, if small { 9.0 } else { 12.0 }).into_font())
+                .color(&ink)
+                .pos(plotters::style::text_anchor::Pos::new(
+                    plotters::style::text_anchor::HPos::Center,
+                    plotters::style::text_anchor::VPos::Center,
+                ));
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    (g.text)(v),
+                    (0.5 * (x0 + x1), 0.5 * (y0 + y1)),
+                    style,
+                )))
+                .map_err(err)
+                .map_err(PlotError::Draw)?;
+        }
+    }
+    Ok(())
+}
+
+/// The highlighted cells (gold) and the nominal cell (red), with their legend entries.
+fn draw_outlines(chart: &mut Chart, g: &Grid) -> Result<(), PlotError> {
+    if !g.highlight.0.is_empty() {
+        let gold = RGBColor(0xf0, 0xb4, 0x00);
+        chart
+            .draw_series(
+                g.highlight
+                    .0
+                    .iter()
+                    .map(|&i| Rectangle::new(cell(g, i), gold.stroke_width(2))),
+            )
+            .map_err(err)
+            .map_err(PlotError::Draw)?
+            .label(g.highlight.1)
+            .legend(move |(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 14, y + 5)], gold.stroke_width(2))
+            });
+    }
+    chart
+        .draw_series(std::iter::once(Rectangle::new(
+            cell(g, g.nominal),
+            ShapeStyle::from(&RED).stroke_width(3),
+        )))
+        .map_err(err)
+        .map_err(PlotError::Draw)?
+        .label("nominal cell")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], RED.stroke_width(2)));
+    Ok(())
+}
+
+/// The colour bar and the labels of its ends.
+fn draw_colour_bar(bar: &DrawingArea<SVGBackend, Shift>, g: &Grid) -> Result<(), PlotError> {
+    let steps = 40;
+    let (_, h) = bar.dim_in_pixel();
+    let (top, bottom) = (60i32, h as i32 - 60);
+    for s in 0..steps {
+        let t = s as f64 / (steps - 1) as f64;
+        let y1 = bottom - ((bottom - top) as f64 * s as f64 / steps as f64) as i32;
+        let y0 = bottom - ((bottom - top) as f64 * (s + 1) as f64 / steps as f64) as i32;
+        bar.draw(&Rectangle::new([(10, y0), (34, y1)], colour(t).filled()))
+            .map_err(err)
+            .map_err(PlotError::Draw)?;
+    }
+    let font = (FONT, 13.0).into_font().color(&INK);
+    bar.draw(&Text::new(g.bar.1.clone(), (8, top - 18), font.clone()))
+        .map_err(err)
+        .map_err(PlotError::Draw)?;
+    bar.draw(&Text::new(g.bar.0.clone(), (8, bottom + 6), font.clone()))
+        .map_err(err)
+        .map_err(PlotError::Draw)?;
+    Ok(())
 }
 
 /// An axis tick with no more digits than the grid needs and no "-0".

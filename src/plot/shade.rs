@@ -31,18 +31,7 @@ pub(crate) fn violation_cells(
     hulls: &[Interval],
 ) -> Vec<Rect> {
     let lay = layout(report);
-    let resolve = |v: &crate::expr::VarRef| lay.resolve_global(v);
-    // (bound expression, the truth value that means "violated")
-    let items: Vec<(Bound, Truth)> = report
-        .requirement
-        .items
-        .iter()
-        .filter_map(|it| match it {
-            RequirementItem::Always(e) => Some((e.bind(&resolve).ok()?, Truth::False)),
-            RequirementItem::Unsafe(e) => Some((e.bind(&resolve).ok()?, Truth::True)),
-            RequirementItem::Boxes(_) | RequirementItem::Pipe(_) => None,
-        })
-        .collect();
+    let items = violation_items(report, &lay);
     if items.is_empty() || xr.is_empty() || yr.is_empty() || hulls.len() != lay.len() {
         return Vec::new();
     }
@@ -54,35 +43,81 @@ pub(crate) fn violation_cells(
     if sx >= lay.len() || sy >= lay.len() {
         return Vec::new();
     }
-    // A bound on the work (source characters evaluated, about): past it,
-    // cells are left unshaded, which only ever under-states the violation.
-    let cost: usize = items.iter().map(|(b, _)| b.source().len().max(1)).sum();
-    let mut budget: usize = WORK;
     let mut slots = hulls.to_vec();
     let h = report.scenario.horizon;
     if h.is_finite() && h > 0.0 {
         slots[0] = Interval::raw(0.0, h);
     }
-    let cell = |s: Span, n: usize, i: usize| {
-        let w = s.width() / n as f64;
-        let lo = s.lo + w * i as f64;
-        let hi = if i + 1 == n {
-            s.hi
-        } else {
-            s.lo + w * (i + 1) as f64
-        };
-        [lo, hi]
+    let mut verdict = Verdict {
+        // A bound on the work (source characters evaluated, about): past it,
+        // cells are left unshaded, which only ever under-states the violation.
+        cost: items.iter().map(|(b, _)| b.source().len().max(1)).sum(),
+        budget: WORK,
+        items,
+        slots,
+        sx,
+        sy,
     };
-    let mut verdict = |xc: [f64; 2], yc: [f64; 2]| {
-        if budget < cost {
+    let fine = fine_raster(&mut verdict, xr, yr);
+    merge_runs(&fine, xr, yr)
+}
+
+/// The `always` and `unsafe` items of the report's requirement, bound to
+/// the layout `lay`, each with the truth value that means "violated".
+fn violation_items(report: &Report, lay: &Layout) -> Vec<(Bound, Truth)> {
+    let resolve = |v: &crate::expr::VarRef| lay.resolve_global(v);
+    report
+        .requirement
+        .items
+        .iter()
+        .filter_map(|it| match it {
+            RequirementItem::Always(e) => Some((e.bind(&resolve).ok()?, Truth::False)),
+            RequirementItem::Unsafe(e) => Some((e.bind(&resolve).ok()?, Truth::True)),
+            RequirementItem::Boxes(_) | RequirementItem::Pipe(_) => None,
+        })
+        .collect()
+}
+
+/// Cell `i` of `n` equal cells of `s` (the last one ends exactly at `s.hi`).
+fn cell(s: Span, n: usize, i: usize) -> [f64; 2] {
+    let w = s.width() / n as f64;
+    let lo = s.lo + w * i as f64;
+    let hi = if i + 1 == n {
+        s.hi
+    } else {
+        s.lo + w * (i + 1) as f64
+    };
+    [lo, hi]
+}
+
+/// The requirement evaluated on cells of the plotted slots, within a work budget.
+struct Verdict {
+    /// (bound expression, the truth value that means "violated")
+    items: Vec<(Bound, Truth)>,
+    /// Work one evaluation of every item costs.
+    cost: usize,
+    /// Work left.
+    budget: usize,
+    /// The value of every layout slot; the plotted ones are set per cell.
+    slots: Vec<Interval>,
+    /// The horizontal and vertical axes' slots.
+    sx: usize,
+    sy: usize,
+}
+
+impl Verdict {
+    /// Whether the requirement is violated on the cell `xc` × `yc`
+    /// (`Unknown` when undecided or out of budget).
+    fn at(&mut self, xc: [f64; 2], yc: [f64; 2]) -> Truth {
+        if self.budget < self.cost {
             return Truth::Unknown;
         }
-        budget -= cost;
-        slots[sx] = Interval::raw(xc[0], xc[1]);
-        slots[sy] = Interval::raw(yc[0], yc[1]);
+        self.budget -= self.cost;
+        self.slots[self.sx] = Interval::raw(xc[0], xc[1]);
+        self.slots[self.sy] = Interval::raw(yc[0], yc[1]);
         let mut t = Truth::False; // "violated" as True / False / Unknown
-        for (b, bad) in &items {
-            let v = b.truth(&slots);
+        for (b, bad) in &self.items {
+            let v = b.truth(&self.slots);
             let hit = if v == *bad {
                 Truth::True
             } else if v == Truth::Unknown {
@@ -93,26 +128,37 @@ pub(crate) fn violation_cells(
             t = t.or(hit);
         }
         t
-    };
-    // Coarse cells, and a finer grid inside the undecided ones so the
-    // boundary of the violating region is drawn closely.
+    }
+}
+
+/// The violated cells of the fine grid (`NX·SUB` × `NY·SUB`, row-major):
+/// coarse cells, and the finer grid inside the undecided ones so the
+/// boundary of the violating region is drawn closely.
+fn fine_raster(verdict: &mut Verdict, xr: Span, yr: Span) -> Vec<bool> {
     let (fx, fy) = (NX * SUB, NY * SUB);
     let mut fine = vec![false; fx * fy];
     for j in 0..NY {
         let yc = cell(yr, NY, j);
         for i in 0..NX {
             let xc = cell(xr, NX, i);
-            let v = verdict(xc, yc);
+            let v = verdict.at(xc, yc);
             for (dj, di) in (0..SUB).flat_map(|dj| (0..SUB).map(move |di| (dj, di))) {
                 let (fi, fj) = (i * SUB + di, j * SUB + dj);
                 fine[fj * fx + fi] = match v {
                     Truth::True => true,
                     Truth::False => false,
-                    Truth::Unknown => verdict(cell(xr, fx, fi), cell(yr, fy, fj)) == Truth::True,
+                    Truth::Unknown => verdict.at(cell(xr, fx, fi), cell(yr, fy, fj)) == Truth::True,
                 };
             }
         }
     }
+    fine
+}
+
+/// The violated cells of the fine grid merged into rectangles: runs along
+/// each row, and runs of the same columns in consecutive rows.
+fn merge_runs(fine: &[bool], xr: Span, yr: Span) -> Vec<Rect> {
+    let (fx, fy) = (NX * SUB, NY * SUB);
     let mut out: Vec<Rect> = Vec::new();
     // Runs of the previous row, to merge vertically identical runs.
     let mut prev: Vec<(usize, usize, usize)> = Vec::new(); // (col0, col1, index in out)
