@@ -90,144 +90,19 @@ impl ExprAgent {
             .as_ref()
             .map(|c| c.inputs.iter().map(|(n, _)| n.clone()).collect())
             .unwrap_or_default();
-        let mut seen: Vec<&str> = vec!["t"];
-        let all_names = states
-            .iter()
-            .chain(inputs.iter())
-            .chain(spec.params.iter().map(|(n, _)| n));
-        for n in all_names {
-            if !ident_ok(n) {
-                return Err(field_error("states", format!("'{n}' is not a valid name")));
-            }
-            if seen.contains(&n.as_str()) {
-                return Err(field_error(
-                    "states",
-                    format!("name '{n}' is used twice (states, inputs, parameters and 't' share one namespace)"),
-                ));
-            }
-            seen.push(n);
-        }
-        let modes: Vec<String> = spec.modes.iter().map(|m| m.name.clone()).collect();
-        for (i, m) in modes.iter().enumerate() {
-            if modes[..i].contains(m) {
-                return Err(field_error(format!("modes.{m}"), "mode is defined twice"));
-            }
-        }
-        let param = |name: &str| spec.params.iter().find(|(n, _)| n == name).map(|p| p.1);
-        let n = states.len();
-        let local = |v: &VarRef, with_inputs: bool| -> Option<Binding> {
-            if v.scope.is_some() {
-                return None;
-            }
-            if v.name == "t" {
-                return Some(Binding::Slot(0));
-            }
-            if let Some(i) = states.iter().position(|s| *s == v.name) {
-                return Some(Binding::Slot(1 + i));
-            }
-            if with_inputs {
-                if let Some(i) = inputs.iter().position(|s| *s == v.name) {
-                    return Some(Binding::Slot(1 + n + i));
-                }
-            }
-            param(&v.name).map(Binding::Const)
+        check_names(spec, &inputs)?;
+        let modes = mode_names(spec)?;
+        let compiler = Compiler {
+            spec,
+            inputs: &inputs,
+            reads_t: std::cell::Cell::new(false),
         };
-        let reads_t = std::cell::Cell::new(false);
-        let compile = |ctx: String, src: &str, with_inputs: bool| -> Result<Bound, AgentError> {
-            let wrap = |source: ExprError| AgentError::Expr {
-                context: ctx.clone(),
-                source,
-            };
-            let e = Expr::parse(src).map_err(wrap)?;
-            if crate::expr::mentions_time(&e) {
-                reads_t.set(true);
-            }
-            e.bind(&|v| local(v, with_inputs))
-                .and_then(Bound::expect_num)
-                .map_err(wrap)
-        };
-        let mut flows = Vec::with_capacity(spec.modes.len());
-        for m in &spec.modes {
-            for (s, _) in &m.flow {
-                if !states.contains(s) {
-                    return Err(field_error(
-                        format!("modes.{}.flow.{s}", m.name),
-                        format!("unknown state '{s}' (states: {})", states.join(", ")),
-                    ));
-                }
-            }
-            let mut f = Vec::with_capacity(n);
-            for s in &states {
-                let src = m
-                    .flow
-                    .iter()
-                    .find(|(name, _)| name == s)
-                    .map(|p| p.1.as_str())
-                    .ok_or_else(|| {
-                        field_error(
-                            format!("modes.{}.flow", m.name),
-                            format!("mode '{}' has no flow for state '{s}' (write \"0\" for a constant)", m.name),
-                        )
-                    })?;
-                f.push(compile(format!("modes.{}.flow.{s}", m.name), src, true)?);
-            }
-            flows.push(f);
-        }
-        let control = match &spec.control {
-            Some(c) => c
-                .inputs
-                .iter()
-                .map(|(name, src)| compile(format!("control.inputs.{name}"), src, false))
-                .collect::<Result<Vec<_>, _>>()?,
-            None => Vec::new(),
-        };
-        let period = spec.control.as_ref().and_then(|c| c.period);
-        if let Some(p) = period {
-            if !(p.is_finite() && p > 0.0) {
-                return Err(field_error(
-                    "control.period",
-                    format!("must be positive, got {p}"),
-                ));
-            }
-        }
-        let mut transitions = Vec::new();
-        for m in &spec.modes {
-            for (j, tr) in m.transitions.iter().enumerate() {
-                let reset: Vec<(&str, &str)> = tr
-                    .reset
-                    .iter()
-                    .map(|(a, b)| (a.as_str(), b.as_str()))
-                    .collect();
-                let at = |what: &str| format!("modes.{}.transitions[{j}].{what}", m.name);
-                let mut t = Transition::parse(&modes, &states, &m.name, &tr.to, &tr.guard, &reset)
-                    .map_err(|e| match e {
-                        AgentError::UnknownMode { mode, known } => field_error(
-                            at("to"),
-                            format!("unknown mode '{mode}' (modes: {})", known.join(", ")),
-                        ),
-                        AgentError::UnknownState { name, known } => field_error(
-                            at(&format!("reset.{name}")),
-                            format!("unknown state '{name}' (states: {})", known.join(", ")),
-                        ),
-                        AgentError::Expr { context, source } => AgentError::Expr {
-                            context: if context.ends_with("guard") {
-                                at("guard")
-                            } else {
-                                at(&format!(
-                                    "reset.{}",
-                                    context.rsplit(' ').next().unwrap_or("")
-                                ))
-                            },
-                            source,
-                        },
-                        other => other,
-                    })?;
-                t.params = spec.params.clone();
-                transitions.push(t);
-            }
-        }
+        let flows = compiler.flows()?;
+        let control = compiler.control()?;
+        let period = control_period(spec)?;
+        let transitions = transitions(spec, &modes)?;
         Ok(ExprAgent {
-            time_invariant: !reads_t.get(),
+            time_invariant: !compiler.reads_t.get(),
             units: vec![String::new(); states.len()],
             states,
             modes,
@@ -236,6 +111,210 @@ impl ExprAgent {
             period,
             transitions,
         })
+    }
+}
+
+/// The state, input and parameter names: valid identifiers, each used once,
+/// none of them `t`.
+fn check_names(spec: &ExprAgentSpec, inputs: &[String]) -> Result<(), AgentError> {
+    let mut seen: Vec<&str> = vec!["t"];
+    let all_names = spec
+        .states
+        .iter()
+        .chain(inputs.iter())
+        .chain(spec.params.iter().map(|(n, _)| n));
+    for n in all_names {
+        if !ident_ok(n) {
+            return Err(field_error("states", format!("'{n}' is not a valid name")));
+        }
+        if seen.contains(&n.as_str()) {
+            return Err(field_error(
+                "states",
+                format!("name '{n}' is used twice (states, inputs, parameters and 't' share one namespace)"),
+            ));
+        }
+        seen.push(n);
+    }
+    Ok(())
+}
+
+/// The mode names, each defined once.
+fn mode_names(spec: &ExprAgentSpec) -> Result<Vec<String>, AgentError> {
+    let modes: Vec<String> = spec.modes.iter().map(|m| m.name.clone()).collect();
+    for (i, m) in modes.iter().enumerate() {
+        if modes[..i].contains(m) {
+            return Err(field_error(format!("modes.{m}"), "mode is defined twice"));
+        }
+    }
+    Ok(modes)
+}
+
+/// Compiles a definition's flow and control expressions, noting whether any reads `t`.
+struct Compiler<'a> {
+    spec: &'a ExprAgentSpec,
+    /// The controller's input names.
+    inputs: &'a [String],
+    /// Some expression compiled so far mentions `t`.
+    reads_t: std::cell::Cell<bool>,
+}
+
+impl Compiler<'_> {
+    /// The binding of an unscoped name in `[t, states.., inputs..]` (inputs
+    /// only `with_inputs`), or the value of a parameter.
+    fn local(&self, v: &VarRef, with_inputs: bool) -> Option<Binding> {
+        let states = &self.spec.states;
+        if v.scope.is_some() {
+            return None;
+        }
+        if v.name == "t" {
+            return Some(Binding::Slot(0));
+        }
+        if let Some(i) = states.iter().position(|s| *s == v.name) {
+            return Some(Binding::Slot(1 + i));
+        }
+        if with_inputs {
+            if let Some(i) = self.inputs.iter().position(|s| *s == v.name) {
+                return Some(Binding::Slot(1 + states.len() + i));
+            }
+        }
+        let param = |name: &str| {
+            self.spec
+                .params
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|p| p.1)
+        };
+        param(&v.name).map(Binding::Const)
+    }
+
+    /// Parse and bind the number expression `src`; errors name `ctx`.
+    fn compile(&self, ctx: String, src: &str, with_inputs: bool) -> Result<Bound, AgentError> {
+        let wrap = |source: ExprError| AgentError::Expr {
+            context: ctx.clone(),
+            source,
+        };
+        let e = Expr::parse(src).map_err(wrap)?;
+        if crate::expr::mentions_time(&e) {
+            self.reads_t.set(true);
+        }
+        e.bind(&|v| self.local(v, with_inputs))
+            .and_then(Bound::expect_num)
+            .map_err(wrap)
+    }
+
+    /// Every mode's flow (see [`Compiler::mode_flow`]).
+    fn flows(&self) -> Result<Vec<Vec<Bound>>, AgentError> {
+        let mut flows = Vec::with_capacity(self.spec.modes.len());
+        for m in &self.spec.modes {
+            flows.push(self.mode_flow(m)?);
+        }
+        Ok(flows)
+    }
+
+    /// The flow of mode `m`, one expression per state in state order: every
+    /// state has one and every flow is of a state.
+    fn mode_flow(&self, m: &ExprModeSpec) -> Result<Vec<Bound>, AgentError> {
+        let states = &self.spec.states;
+        for (s, _) in &m.flow {
+            if !states.contains(s) {
+                return Err(field_error(
+                    format!("modes.{}.flow.{s}", m.name),
+                    format!("unknown state '{s}' (states: {})", states.join(", ")),
+                ));
+            }
+        }
+        let mut f = Vec::with_capacity(states.len());
+        for s in states {
+            let src = m
+                .flow
+                .iter()
+                .find(|(name, _)| name == s)
+                .map(|p| p.1.as_str())
+                .ok_or_else(|| {
+                    field_error(
+                        format!("modes.{}.flow", m.name),
+                        format!(
+                            "mode '{}' has no flow for state '{s}' (write \"0\" for a constant)",
+                            m.name
+                        ),
+                    )
+                })?;
+            f.push(self.compile(format!("modes.{}.flow.{s}", m.name), src, true)?);
+        }
+        Ok(f)
+    }
+
+    /// The controller's input expressions (none without a controller).
+    fn control(&self) -> Result<Vec<Bound>, AgentError> {
+        match &self.spec.control {
+            Some(c) => c
+                .inputs
+                .iter()
+                .map(|(name, src)| self.compile(format!("control.inputs.{name}"), src, false))
+                .collect::<Result<Vec<_>, _>>(),
+            None => Ok(Vec::new()),
+        }
+    }
+}
+
+/// The control period, if set: positive.
+fn control_period(spec: &ExprAgentSpec) -> Result<Option<f64>, AgentError> {
+    let period = spec.control.as_ref().and_then(|c| c.period);
+    if let Some(p) = period {
+        if !(p.is_finite() && p > 0.0) {
+            return Err(field_error(
+                "control.period",
+                format!("must be positive, got {p}"),
+            ));
+        }
+    }
+    Ok(period)
+}
+
+/// Every mode's transitions, with the definition's parameters; errors name
+/// the transition's field.
+fn transitions(spec: &ExprAgentSpec, modes: &[String]) -> Result<Vec<Transition>, AgentError> {
+    let mut transitions = Vec::new();
+    for m in &spec.modes {
+        for (j, tr) in m.transitions.iter().enumerate() {
+            let reset: Vec<(&str, &str)> = tr
+                .reset
+                .iter()
+                .map(|(a, b)| (a.as_str(), b.as_str()))
+                .collect();
+            let at = |what: &str| format!("modes.{}.transitions[{j}].{what}", m.name);
+            let mut t = Transition::parse(modes, &spec.states, &m.name, &tr.to, &tr.guard, &reset)
+                .map_err(|e| transition_error(e, &at))?;
+            t.params = spec.params.clone();
+            transitions.push(t);
+        }
+    }
+    Ok(transitions)
+}
+
+/// A transition's parse error `e` named by its field (`at("to")`, `at("guard")`, …).
+fn transition_error(e: AgentError, at: &dyn Fn(&str) -> String) -> AgentError {
+    match e {
+        AgentError::UnknownMode { mode, known } => field_error(
+            at("to"),
+            format!("unknown mode '{mode}' (modes: {})", known.join(", ")),
+        ),
+        AgentError::UnknownState { name, known } => field_error(
+            at(&format!("reset.{name}")),
+            format!("unknown state '{name}' (states: {})", known.join(", ")),
+        ),
+        AgentError::Expr { context, source } => AgentError::Expr {
+            context: if context.ends_with("guard") {
+                at("guard")
+            } else {
+                at(&format!(
+                    "reset.{}",
+                    context.rsplit(' ').next().unwrap_or("")
+                ))
+            },
+            source,
+        },
+        other => other,
     }
 }
 
