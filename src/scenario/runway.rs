@@ -1,11 +1,11 @@
 //! The `runway-camera` observer kind: the AutoLand camera pipeline.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use serde_json::Value;
 
-use super::params::ObserverContext;
+use super::params::{ObserverContext, Params};
 use super::ScenarioError;
 use crate::contracts::Observer;
 use crate::perception::camera::network::{Engine, KeypointNets};
@@ -16,6 +16,25 @@ use crate::perception::camera::{RunwayCamera, RunwayCameraOptions, ESTIMATED};
 /// committed ones), `min_confidence`, `min_keypoints`, `min_inliers`, `inlier_px`, `fallback`
 /// ({x, y, z, psi, theta}).
 pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioError> {
+    let p = c.params;
+    let picks = picks(c)?;
+    let engine = engine(p)?;
+    let models = models(p)?;
+    let mut o = RunwayCameraOptions::default();
+    pipeline_options(p, &mut o)?;
+    fallback(p, &mut o)?;
+    let nets = load_nets(p, engine, models.as_deref())?;
+    Ok(Arc::new(RunwayCamera::new(
+        nets,
+        c.observed.to_vec(),
+        picks,
+        o,
+    )))
+}
+
+/// For every observed state, its place among [`ESTIMATED`], after checking
+/// that the agent is an aircraft and the environment ⟨ambient, sun⟩.
+fn picks(c: &ObserverContext) -> Result<Vec<usize>, ScenarioError> {
     let p = c.params;
     if c.state_names.len() < 5 || c.state_names[..5] != ESTIMATED {
         return Err(p.sibling_error(
@@ -32,8 +51,7 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
             ),
         });
     }
-    let picks: Vec<usize> = c
-        .observed
+    c.observed
         .iter()
         .map(|&i| {
             ESTIMATED
@@ -49,8 +67,12 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
                     )
                 })
         })
-        .collect::<Result<_, _>>()?;
-    let engine = match p.value("engine") {
+        .collect::<Result<_, _>>()
+}
+
+/// The `engine` parameter (default tract).
+fn engine(p: &Params) -> Result<Engine, ScenarioError> {
+    Ok(match p.value("engine") {
         None => Engine::Tract,
         Some(Value::String(s)) => Engine::parse(s).ok_or_else(|| {
             p.error(
@@ -64,18 +86,24 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
                 format!("must be a string, got {}", super::echo(v)),
             ))
         }
-    };
-    let models = match p.value("models") {
-        None => None,
-        Some(Value::String(s)) => Some(PathBuf::from(s)),
-        Some(v) => {
-            return Err(p.error(
-                "models",
-                format!("must be a directory path, got {}", super::echo(v)),
-            ))
-        }
-    };
-    let mut o = RunwayCameraOptions::default();
+    })
+}
+
+/// The `models` parameter: a directory, if given.
+fn models(p: &Params) -> Result<Option<PathBuf>, ScenarioError> {
+    match p.value("models") {
+        None => Ok(None),
+        Some(Value::String(s)) => Ok(Some(PathBuf::from(s))),
+        Some(v) => Err(p.error(
+            "models",
+            format!("must be a directory path, got {}", super::echo(v)),
+        )),
+    }
+}
+
+/// The pipeline's thresholds into `o`: `min_confidence`, `min_keypoints`,
+/// `min_inliers` and `inlier_px`.
+fn pipeline_options(p: &Params, o: &mut RunwayCameraOptions) -> Result<(), ScenarioError> {
     o.min_confidence = p.f64_or("min_confidence", o.min_confidence)?;
     if !(0.0..=1.0).contains(&o.min_confidence) {
         return Err(p.error(
@@ -106,6 +134,12 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
     if o.pnp.inlier_threshold_px <= 0.0 {
         return Err(p.error("inlier_px", "must be positive"));
     }
+    Ok(())
+}
+
+/// The `fallback` estimate ({x, y, z, psi, theta}, each optional) into
+/// `o`; its height must be above the ground.
+fn fallback(p: &Params, o: &mut RunwayCameraOptions) -> Result<(), ScenarioError> {
     match p.value("fallback") {
         None => {}
         Some(Value::Object(m)) => {
@@ -139,17 +173,20 @@ pub fn runway_camera(c: &ObserverContext) -> Result<Arc<dyn Observer>, ScenarioE
             format!("must be above the ground, got {}", o.fallback[2]),
         ));
     }
+    Ok(())
+}
+
+/// The keypoint networks on `engine`, from `models` or the committed ones.
+fn load_nets(
+    p: &Params,
+    engine: Engine,
+    models: Option<&Path>,
+) -> Result<KeypointNets, ScenarioError> {
     // Engine trouble (no ONNX Runtime) is the engine's; unreadable or wrong files the models'.
     if models.is_some() {
         KeypointNets::load(engine, None).map_err(|e| p.error("engine", e.0))?;
     }
-    let nets = KeypointNets::load(engine, models.as_deref())
+    KeypointNets::load(engine, models)
         .and_then(|n| n.check().map(|_| n))
-        .map_err(|e| p.error(if models.is_some() { "models" } else { "engine" }, e.0))?;
-    Ok(Arc::new(RunwayCamera::new(
-        nets,
-        c.observed.to_vec(),
-        picks,
-        o,
-    )))
+        .map_err(|e| p.error(if models.is_some() { "models" } else { "engine" }, e.0))
 }

@@ -98,160 +98,185 @@ fn tiled(
 impl LabScene {
     /// The lab around a gate course.
     pub fn new(course: &Course) -> LabScene {
-        let [x0, x1] = ROOM_X;
-        let [y0, y1] = ROOM_Y;
-        let (w, d, h) = (x1 - x0, y1 - y0, CEILING - FLOOR);
-        let (nw, nd, nh) = (w.round() as usize, d.round() as usize, h.round() as usize);
-        let wall = |seed: i64| {
-            move |i: i64, j: i64| {
-                let k = (hash01(seed * 97 + i, j) * PAINTS.len() as f64) as usize;
-                let shade = 0.9 + 0.2 * hash01(i, seed * 31 + j);
-                Material::matte(PAINTS[k].map(|c| c * shade))
-            }
-        };
-        let mut room = Vec::new();
-        // Floor: a checker of two greys with some variation per tile.
-        room.extend(tiled(
-            Point3::new(x0, y0, FLOOR),
-            Vector3::x() * w,
-            Vector3::y() * d,
-            (nw, nd),
-            |i, j| {
-                let base = if (i + j) % 2 == 0 { 0.30 } else { 0.18 };
-                let g = base * (0.9 + 0.2 * hash01(i + 500, j));
-                Material::matte([g, g * 0.97, g * 0.92])
-            },
-        ));
-        // Ceiling: light panels.
-        room.extend(tiled(
-            Point3::new(x0, y0, CEILING),
-            Vector3::y() * d,
-            Vector3::x() * w,
-            (nd, nw),
-            |i, j| Material::matte([0.75 + 0.05 * hash01(i, j + 900); 3]),
-        ));
-        // Walls, normals inwards.
-        room.extend(tiled(
-            Point3::new(x0, y0, FLOOR),
-            Vector3::y() * d,
-            Vector3::z() * h,
-            (nd, nh),
-            wall(1),
-        ));
-        room.extend(tiled(
-            Point3::new(x1, y0, FLOOR),
-            Vector3::z() * h,
-            Vector3::y() * d,
-            (nh, nd),
-            wall(2),
-        ));
-        room.extend(tiled(
-            Point3::new(x0, y0, FLOOR),
-            Vector3::z() * h,
-            Vector3::x() * w,
-            (nh, nw),
-            wall(3),
-        ));
-        room.extend(tiled(
-            Point3::new(x0, y1, FLOOR),
-            Vector3::x() * w,
-            Vector3::z() * h,
-            (nw, nh),
-            wall(4),
-        ));
-        // Posters: bold rectangles a centimetre off the walls.
-        let poster = |p: [f64; 3], u: Vector3<f64>, v: Vector3<f64>, c: [f64; 3]| {
-            Polygon::parallelogram(Point3::from(p), u, v, Material::matte(c))
-        };
-        room.extend([
-            poster(
-                [x0 + 0.01, 1.2, -0.4],
-                Vector3::y() * 0.8,
-                Vector3::z() * 1.0,
-                [0.85, 0.80, 0.20],
-            ),
-            poster(
-                [x0 + 0.01, 4.6, -0.2],
-                Vector3::y() * 1.2,
-                Vector3::z() * 0.7,
-                [0.15, 0.55, 0.65],
-            ),
-            poster(
-                [x1 - 0.01, 2.0, -0.5],
-                Vector3::z() * 0.9,
-                Vector3::y() * 1.0,
-                [0.80, 0.25, 0.45],
-            ),
-            poster(
-                [x1 - 0.01, 5.5, -0.1],
-                Vector3::z() * 0.6,
-                Vector3::y() * 0.9,
-                [0.90, 0.90, 0.88],
-            ),
-            poster(
-                [-0.8, y1 - 0.01, -0.6],
-                Vector3::x() * 1.4,
-                Vector3::z() * 0.9,
-                [0.20, 0.20, 0.22],
-            ),
-            poster(
-                [0.6, y0 + 0.01, -0.5],
-                Vector3::z() * 0.8,
-                Vector3::x() * 1.0,
-                [0.70, 0.35, 0.10],
-            ),
-        ]);
-        // Lamps: bright panels just below the ceiling, facing down.
-        let lamps: Vec<Point3<f64>> = [
-            [-1.0, 0.5],
-            [1.0, 0.5],
-            [-1.0, 3.5],
-            [1.0, 3.5],
-            [-1.0, 6.5],
-            [1.0, 6.5],
-        ]
-        .iter()
-        .map(|&[x, y]| Point3::new(x, y, CEILING - 0.02))
-        .collect();
-        for l in &lamps {
-            room.push(Polygon::parallelogram(
-                l + Vector3::new(-0.3, -0.3, 0.0),
-                Vector3::y() * 0.6,
-                Vector3::x() * 0.6,
-                Material {
-                    emission: 1.6,
-                    ..Material::matte([0.95, 0.93, 0.85])
-                },
-            ));
-        }
-        // Gates: the frame's four bars, and two legs down to the floor.
-        let mut objects = Vec::new();
-        let bars = course.frames(GATE_INNER, GATE_BAR);
-        for (k, frame) in bars.chunks(4).enumerate() {
-            let colour = GATE_COLOURS[k % GATE_COLOURS.len()];
-            let m = Material {
-                specular: 0.2,
-                shininess: 20.0,
-                ..Material::matte(colour)
-            };
-            for b in frame {
-                objects.extend(box_faces(b, m));
-            }
-            let g = &course.gates[k];
-            let bottom = g.centre[2] - GATE_INNER - GATE_BAR;
-            for side in frame.iter().filter(|b| b.half[2] > b.half[1]) {
-                let leg = Obstacle {
-                    centre: [side.centre[0], side.centre[1], (bottom + FLOOR) / 2.0],
-                    half: [0.02, 0.02, (bottom - FLOOR) / 2.0],
-                    yaw: side.yaw,
-                };
-                objects.extend(box_faces(&leg, Material::matte([0.25, 0.25, 0.27])));
-            }
-        }
+        let mut room = room_shell();
+        room.extend(posters());
+        let lamps = lamps();
+        room.extend(lamps.iter().map(lamp_panel));
         LabScene {
             room,
-            objects,
+            objects: gates(course),
             lamps,
         }
     }
+}
+
+/// The paint of wall `seed`'s panel `(i, j)`: one of [`PAINTS`], shaded, by a hash.
+fn wall_paint(seed: i64) -> impl Fn(i64, i64) -> Material {
+    move |i: i64, j: i64| {
+        let k = (hash01(seed * 97 + i, j) * PAINTS.len() as f64) as usize;
+        let shade = 0.9 + 0.2 * hash01(i, seed * 31 + j);
+        Material::matte(PAINTS[k].map(|c| c * shade))
+    }
+}
+
+/// The room's floor, ceiling and four walls in 1 m panels, normals inwards.
+fn room_shell() -> Vec<Polygon> {
+    let [x0, x1] = ROOM_X;
+    let [y0, y1] = ROOM_Y;
+    let (w, d, h) = (x1 - x0, y1 - y0, CEILING - FLOOR);
+    let (nw, nd, nh) = (w.round() as usize, d.round() as usize, h.round() as usize);
+    let mut room = Vec::new();
+    // Floor: a checker of two greys with some variation per tile.
+    room.extend(tiled(
+        Point3::new(x0, y0, FLOOR),
+        Vector3::x() * w,
+        Vector3::y() * d,
+        (nw, nd),
+        |i, j| {
+            let base = if (i + j) % 2 == 0 { 0.30 } else { 0.18 };
+            let g = base * (0.9 + 0.2 * hash01(i + 500, j));
+            Material::matte([g, g * 0.97, g * 0.92])
+        },
+    ));
+    // Ceiling: light panels.
+    room.extend(tiled(
+        Point3::new(x0, y0, CEILING),
+        Vector3::y() * d,
+        Vector3::x() * w,
+        (nd, nw),
+        |i, j| Material::matte([0.75 + 0.05 * hash01(i, j + 900); 3]),
+    ));
+    // Walls, normals inwards.
+    room.extend(tiled(
+        Point3::new(x0, y0, FLOOR),
+        Vector3::y() * d,
+        Vector3::z() * h,
+        (nd, nh),
+        wall_paint(1),
+    ));
+    room.extend(tiled(
+        Point3::new(x1, y0, FLOOR),
+        Vector3::z() * h,
+        Vector3::y() * d,
+        (nh, nd),
+        wall_paint(2),
+    ));
+    room.extend(tiled(
+        Point3::new(x0, y0, FLOOR),
+        Vector3::z() * h,
+        Vector3::x() * w,
+        (nh, nw),
+        wall_paint(3),
+    ));
+    room.extend(tiled(
+        Point3::new(x0, y1, FLOOR),
+        Vector3::x() * w,
+        Vector3::z() * h,
+        (nw, nh),
+        wall_paint(4),
+    ));
+    room
+}
+
+/// Posters: bold rectangles a centimetre off the walls.
+fn posters() -> [Polygon; 6] {
+    let [x0, x1] = ROOM_X;
+    let [y0, y1] = ROOM_Y;
+    let poster = |p: [f64; 3], u: Vector3<f64>, v: Vector3<f64>, c: [f64; 3]| {
+        Polygon::parallelogram(Point3::from(p), u, v, Material::matte(c))
+    };
+    [
+        poster(
+            [x0 + 0.01, 1.2, -0.4],
+            Vector3::y() * 0.8,
+            Vector3::z() * 1.0,
+            [0.85, 0.80, 0.20],
+        ),
+        poster(
+            [x0 + 0.01, 4.6, -0.2],
+            Vector3::y() * 1.2,
+            Vector3::z() * 0.7,
+            [0.15, 0.55, 0.65],
+        ),
+        poster(
+            [x1 - 0.01, 2.0, -0.5],
+            Vector3::z() * 0.9,
+            Vector3::y() * 1.0,
+            [0.80, 0.25, 0.45],
+        ),
+        poster(
+            [x1 - 0.01, 5.5, -0.1],
+            Vector3::z() * 0.6,
+            Vector3::y() * 0.9,
+            [0.90, 0.90, 0.88],
+        ),
+        poster(
+            [-0.8, y1 - 0.01, -0.6],
+            Vector3::x() * 1.4,
+            Vector3::z() * 0.9,
+            [0.20, 0.20, 0.22],
+        ),
+        poster(
+            [0.6, y0 + 0.01, -0.5],
+            Vector3::z() * 0.8,
+            Vector3::x() * 1.0,
+            [0.70, 0.35, 0.10],
+        ),
+    ]
+}
+
+/// The ceiling lamps' positions, just below the ceiling.
+fn lamps() -> Vec<Point3<f64>> {
+    [
+        [-1.0, 0.5],
+        [1.0, 0.5],
+        [-1.0, 3.5],
+        [1.0, 3.5],
+        [-1.0, 6.5],
+        [1.0, 6.5],
+    ]
+    .iter()
+    .map(|&[x, y]| Point3::new(x, y, CEILING - 0.02))
+    .collect()
+}
+
+/// The bright panel of the lamp at `l`, facing down.
+fn lamp_panel(l: &Point3<f64>) -> Polygon {
+    Polygon::parallelogram(
+        l + Vector3::new(-0.3, -0.3, 0.0),
+        Vector3::y() * 0.6,
+        Vector3::x() * 0.6,
+        Material {
+            emission: 1.6,
+            ..Material::matte([0.95, 0.93, 0.85])
+        },
+    )
+}
+
+/// The gates: each frame's four bars in its colour, and two legs down to the floor.
+fn gates(course: &Course) -> Vec<Polygon> {
+    let mut objects = Vec::new();
+    let bars = course.frames(GATE_INNER, GATE_BAR);
+    for (k, frame) in bars.chunks(4).enumerate() {
+        let colour = GATE_COLOURS[k % GATE_COLOURS.len()];
+        let m = Material {
+            specular: 0.2,
+            shininess: 20.0,
+            ..Material::matte(colour)
+        };
+        for b in frame {
+            objects.extend(box_faces(b, m));
+        }
+        let g = &course.gates[k];
+        let bottom = g.centre[2] - GATE_INNER - GATE_BAR;
+        for side in frame.iter().filter(|b| b.half[2] > b.half[1]) {
+            let leg = Obstacle {
+                centre: [side.centre[0], side.centre[1], (bottom + FLOOR) / 2.0],
+                half: [0.02, 0.02, (bottom - FLOOR) / 2.0],
+                yaw: side.yaw,
+            };
+            objects.extend(box_faces(&leg, Material::matte([0.25, 0.25, 0.27])));
+        }
+    }
+    objects
 }
