@@ -13,7 +13,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::contract::conformance;
-use super::{Basis, Contract, ContractError, Dataset, DimContract, Model};
+use super::{Basis, Conformance, Contract, ContractError, Dataset, DimContract, Model};
 use crate::geom::BoxN;
 
 /// In a model's `inputs`, the observed variable the model is for.
@@ -184,8 +184,45 @@ pub fn learn(
             "observes no state variable",
         ));
     }
+    let epsilon = effective_epsilon(opts, n)?;
+    let target = opts.pr + epsilon;
+    if target > 1.0 {
+        return Err(ContractError::invalid(
+            "contract.pr",
+            format!(
+                "pr + epsilon = {target:.4} > 1 with {n} samples: draw more samples or lower pr"
+            ),
+        ));
+    }
+    let tau = target.powf(1.0 / m as f64).clamp(0.5, 0.999);
+    let mut fit = fit_dims(data, opts, tau)?;
+    let (c, k) = common_shift(&fit, n, m, target);
+    for (d, dim) in fit.dims.iter_mut().enumerate() {
+        dim.radius.shift(c * fit.scale[d]);
+    }
+    let training = widen_until_conformant(&mut fit, data, opts.delta, c, k)?;
+    let dims = fit.dims;
+    let validation = validation.map(|v| conformance(&dims, v, opts.delta));
+    Ok(Contract {
+        agent: agent.to_string(),
+        state_names: data.state_names.clone(),
+        dims,
+        environment: env,
+        cells: None,
+        region,
+        pr: opts.pr,
+        epsilon,
+        delta: opts.delta,
+        training,
+        validation,
+    })
+}
+
+/// The ε of the bound: the options' (if `n` samples are enough for it,
+/// Proposition 2) or the one `n` samples imply (the fixed-data variant).
+fn effective_epsilon(opts: &LearnOptions, n: usize) -> Result<f64, ContractError> {
     let implied = hoeffding_epsilon(n.max(1), opts.delta);
-    let epsilon = match opts.epsilon {
+    match opts.epsilon {
         Some(e) => {
             let need = hoeffding_samples(e, opts.delta);
             if n < need {
@@ -197,22 +234,31 @@ pub fn learn(
                     ),
                 ));
             }
-            e
+            Ok(e)
         }
-        None => implied,
-    };
-    let target = opts.pr + epsilon;
-    if target > 1.0 {
-        return Err(ContractError::invalid(
-            "contract.pr",
-            format!(
-                "pr + epsilon = {target:.4} > 1 with {n} samples: draw more samples or lower pr"
-            ),
-        ));
+        None => Ok(implied),
     }
+}
+
+/// The fitted dimensions before calibration, with what the calibration needs.
+struct Fit {
+    /// One contract per observed dimension (radius not yet shifted).
+    dims: Vec<DimContract>,
+    /// `|ŷ_d − M_c,d(x)|` per sample and dimension (row-major, `n × m`).
+    resid: Vec<f64>,
+    /// The radius model `M_r,d(x)` per sample and dimension (row-major, `n × m`).
+    quant: Vec<f64>,
+    /// The mean absolute residual `s_d` of each dimension (1 where it is 0).
+    scale: Vec<f64>,
+}
+
+/// Fit the centre (least squares) and the radius (quantile regression at
+/// level `tau`) of every observed dimension.
+fn fit_dims(data: &Dataset, opts: &LearnOptions, tau: f64) -> Result<Fit, ContractError> {
+    let n = data.len();
+    let m = data.observed.len();
     let names = &data.state_names;
     let ns = names.len();
-    let tau = target.powf(1.0 / m as f64).clamp(0.5, 0.999);
     let mut dims = Vec::with_capacity(m);
     let mut resid = vec![0.0; n * m];
     let mut quant = vec![0.0; n * m];
@@ -253,11 +299,21 @@ pub fn learn(
             radius,
         });
     }
-    // The smallest common shift c putting ⌈target·n⌉ samples inside in every dimension.
+    Ok(Fit {
+        dims,
+        resid,
+        quant,
+        scale,
+    })
+}
+
+/// The smallest common shift c (in units of each dimension's scale) putting
+/// k = ⌈target·n⌉ samples inside in every dimension, and that k.
+fn common_shift(fit: &Fit, n: usize, m: usize, target: f64) -> (f64, usize) {
     let mut need: Vec<f64> = (0..n)
         .map(|i| {
             (0..m)
-                .map(|d| (resid[i * m + d] - quant[i * m + d]) / scale[d])
+                .map(|d| (fit.resid[i * m + d] - fit.quant[i * m + d]) / fit.scale[d])
                 .fold(f64::NEG_INFINITY, f64::max)
         })
         .collect();
@@ -267,13 +323,21 @@ pub fn learn(
         k += 1;
     }
     need.select_nth_unstable_by(k - 1, f64::total_cmp);
-    let c = need[k - 1];
-    for (d, dim) in dims.iter_mut().enumerate() {
-        dim.radius.shift(c * scale[d]);
-    }
-    // Rounding in the models' evaluation can leave the k-th sample just
-    // outside: recount and widen by growing margins until k samples conform.
-    let mut training = conformance(&dims, data, opts.delta);
+    (need[k - 1], k)
+}
+
+/// The training conformance once `k` samples conform: rounding in the
+/// models' evaluation can leave the k-th sample just outside after the shift
+/// `c`, so recount and widen by growing margins until k samples conform.
+fn widen_until_conformant(
+    fit: &mut Fit,
+    data: &Dataset,
+    delta: f64,
+    c: f64,
+    k: usize,
+) -> Result<Conformance, ContractError> {
+    let n = data.len();
+    let mut training = conformance(&fit.dims, data, delta);
     let mut margin = 1e-12 * (1.0 + c.abs());
     while training.joint * (n as f64) < k as f64 - 0.5 {
         if !margin.is_finite() || margin > 1e6 {
@@ -282,24 +346,11 @@ pub fn learn(
                 "the radius calibration did not converge (non-finite models?)",
             ));
         }
-        for (d, dim) in dims.iter_mut().enumerate() {
-            dim.radius.shift(margin * scale[d]);
+        for (d, dim) in fit.dims.iter_mut().enumerate() {
+            dim.radius.shift(margin * fit.scale[d]);
         }
         margin *= 4.0;
-        training = conformance(&dims, data, opts.delta);
+        training = conformance(&fit.dims, data, delta);
     }
-    let validation = validation.map(|v| conformance(&dims, v, opts.delta));
-    Ok(Contract {
-        agent: agent.to_string(),
-        state_names: names.clone(),
-        dims,
-        environment: env,
-        cells: None,
-        region,
-        pr: opts.pr,
-        epsilon,
-        delta: opts.delta,
-        training,
-        validation,
-    })
+    Ok(training)
 }
