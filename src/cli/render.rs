@@ -6,11 +6,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use tiny_skia::{Color, Paint, PathBuilder, Stroke, Transform};
 
+use crate::hybrid::AgentSpec;
 use crate::perception::camera::keypoint::CROP;
 use crate::perception::camera::network::{Engine, KeypointNets};
 use crate::perception::camera::{
-    camera_pose, keypoints, montage, noise_seed, Detection, Lighting, PinholeCamera, Renderer,
-    RunwayCamera, Scene,
+    camera_pose, keypoints, montage, noise_seed, CameraPose, Detection, Lighting, PinholeCamera,
+    Renderer, RunwayCamera, Scene,
 };
 use crate::scenario::Registry;
 
@@ -49,7 +50,62 @@ pub fn run(
         }
         return super::render_lab::run(&loaded, state, env, &out, grid);
     }
-    let agent = &loaded.scenario.agents[0];
+    let (x, e) = view_inputs(scenario, &loaded.scenario.agents[0], state, env)?;
+    let camera = PinholeCamera::default();
+    let scene = Scene::default();
+    let pose = camera_pose(&x);
+    let light = Lighting::from_env(&e);
+    let renderer = Renderer {
+        scene: &scene,
+        camera,
+    };
+    if grid {
+        return write_grid(&renderer, &pose, &x, &out);
+    }
+    let mut pix = renderer.render(&pose, &light, noise_seed(&x, &e));
+    // What ĥ itself sees and finds at (x, e), drawn on the whole view.
+    let detection = if detect {
+        Some(detect_view(&x, &e)?)
+    } else {
+        None
+    };
+    let shown = if draw_keypoints {
+        draw_true_keypoints(&mut pix, &camera, &pose)
+    } else {
+        0
+    };
+    let detected = detection.map(|d| draw_detection(&mut pix, &d, &x));
+    pix.save_png(&out)
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    println!(
+        "wrote {} ({}×{}, state x={:.1} y={:.1} z={:.1} psi={:.4} theta={:.4}, ambient {}, sun {}{})",
+        out.display(),
+        camera.width,
+        camera.height,
+        x[0],
+        x[1],
+        x[2],
+        x[3],
+        x[4],
+        e[0],
+        e[1],
+        if draw_keypoints { format!(", {shown} true keypoints drawn") } else { String::new() }
+    );
+    if let Some(d) = detected {
+        println!("{d}");
+    }
+    Ok(())
+}
+
+/// The state (`--state`, default the centre of `agent`'s initial box) and
+/// the environment (`--env`, default nominal) to render, after checking that
+/// `agent` is an aircraft.
+fn view_inputs(
+    scenario: &Path,
+    agent: &AgentSpec,
+    state: Option<String>,
+    env: Option<String>,
+) -> Result<(Vec<f64>, Vec<f64>)> {
     let names = agent.agent.state_names();
     if names.len() < 5 || names[..5] != ["x", "y", "z", "psi", "theta"] {
         bail!(
@@ -80,88 +136,60 @@ pub fn run(
     if x.iter().chain(&e).any(|v| !v.is_finite()) {
         bail!("--state and --env must be finite");
     }
-    let camera = PinholeCamera::default();
-    let scene = Scene::default();
-    let pose = camera_pose(&x);
-    let light = Lighting::from_env(&e);
-    if grid {
-        let r = Renderer {
-            scene: &scene,
-            camera,
-        };
-        let mut shots = Vec::new();
-        for a in GRID_AMBIENT {
-            for s in GRID_SUN {
-                let e = [a, s];
-                shots.push(r.render(&pose, &Lighting::from_env(&e), noise_seed(&x, &e)));
-            }
-        }
-        let m = montage(&shots, GRID_SUN.len(), 3).context("montage")?;
-        m.save_png(&out)
-            .with_context(|| format!("cannot write {}", out.display()))?;
-        println!(
-            "wrote {} (rows: ambient {:?}; columns: sun {:?}; each view at a third of its size)",
-            out.display(),
-            GRID_AMBIENT,
-            GRID_SUN
-        );
-        return Ok(());
-    }
-    let mut pix = Renderer {
-        scene: &scene,
-        camera,
-    }
-    .render(&pose, &light, noise_seed(&x, &e));
-    // What ĥ itself sees and finds at (x, e), drawn on the whole view.
-    let detection = if detect {
-        Some(detect_view(&x, &e)?)
-    } else {
-        None
-    };
-    let mut shown = 0;
-    if draw_keypoints {
-        let mut paint = Paint::default();
-        paint.set_color(Color::from_rgba8(230, 40, 40, 255));
-        paint.anti_alias = true;
-        let stroke = Stroke {
-            width: 1.5,
-            ..Stroke::default()
-        };
-        for k in keypoints() {
-            if let Some(p) = camera
-                .project(&pose, &k.position)
-                .filter(|p| camera.in_image(p))
-            {
-                let mut pb = PathBuilder::new();
-                pb.push_circle(p.x as f32, p.y as f32, 4.0);
-                if let Some(path) = pb.finish() {
-                    pix.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
-                    shown += 1;
-                }
-            }
+    Ok((x, e))
+}
+
+/// `--grid`: the view from `pose` under every environment of the grid, as
+/// one montage at a third of the size, written to `out`.
+fn write_grid(r: &Renderer, pose: &CameraPose, x: &[f64], out: &Path) -> Result<()> {
+    let mut shots = Vec::new();
+    for a in GRID_AMBIENT {
+        for s in GRID_SUN {
+            let e = [a, s];
+            shots.push(r.render(pose, &Lighting::from_env(&e), noise_seed(x, &e)));
         }
     }
-    let detected = detection.map(|d| draw_detection(&mut pix, &d, &x));
-    pix.save_png(&out)
+    let m = montage(&shots, GRID_SUN.len(), 3).context("montage")?;
+    m.save_png(out)
         .with_context(|| format!("cannot write {}", out.display()))?;
     println!(
-        "wrote {} ({}×{}, state x={:.1} y={:.1} z={:.1} psi={:.4} theta={:.4}, ambient {}, sun {}{})",
+        "wrote {} (rows: ambient {:?}; columns: sun {:?}; each view at a third of its size)",
         out.display(),
-        camera.width,
-        camera.height,
-        x[0],
-        x[1],
-        x[2],
-        x[3],
-        x[4],
-        e[0],
-        e[1],
-        if draw_keypoints { format!(", {shown} true keypoints drawn") } else { String::new() }
+        GRID_AMBIENT,
+        GRID_SUN
     );
-    if let Some(d) = detected {
-        println!("{d}");
-    }
     Ok(())
+}
+
+/// Circle the runway's true keypoints that `camera` at `pose` sees in
+/// `pix` (red); returns how many were drawn.
+fn draw_true_keypoints(
+    pix: &mut tiny_skia::Pixmap,
+    camera: &PinholeCamera,
+    pose: &CameraPose,
+) -> usize {
+    let mut shown = 0;
+    let mut paint = Paint::default();
+    paint.set_color(Color::from_rgba8(230, 40, 40, 255));
+    paint.anti_alias = true;
+    let stroke = Stroke {
+        width: 1.5,
+        ..Stroke::default()
+    };
+    for k in keypoints() {
+        if let Some(p) = camera
+            .project(pose, &k.position)
+            .filter(|p| camera.in_image(p))
+        {
+            let mut pb = PathBuilder::new();
+            pb.push_circle(p.x as f32, p.y as f32, 4.0);
+            if let Some(path) = pb.finish() {
+                pix.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+                shown += 1;
+            }
+        }
+    }
+    shown
 }
 
 /// Run the runway camera at state `x` under `e` (it renders the views its
