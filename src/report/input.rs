@@ -5,7 +5,7 @@
 
 use std::collections::{HashMap, HashSet};
 
-use super::Report;
+use super::{PartitionRecord, Report, TreeRecord};
 use crate::hybrid::{Run, Trace};
 
 /// Most characters of the input a message repeats.
@@ -118,15 +118,7 @@ impl Report {
     /// mode per trace row; tree links point at nodes of the tree; box
     /// requirements and pipes have at most 10 000 parts.
     pub fn validate(&self) -> Result<(), ReportError> {
-        let mut seen = HashSet::new();
-        for (i, a) in self.agents.iter().enumerate() {
-            if !seen.insert(a.id.as_str()) {
-                return Err(invalid(
-                    format!("agents[{i}].id"),
-                    format!("the agent id '{}' appears twice", a.id),
-                ));
-            }
-        }
+        self.check_agent_ids()?;
         let by_id: HashMap<&str, usize> = self
             .agents
             .iter()
@@ -148,6 +140,38 @@ impl Report {
                 )
             })
         };
+        self.check_requirement_sizes()?;
+        for (p, part) in self.partitions.iter().enumerate() {
+            self.check_partition(&format!("partitions[{p}]"), part, &known)?;
+        }
+        for (i, tr) in self.traces.iter().enumerate() {
+            check_rows(
+                &format!("traces[{i}]"),
+                &tr.agent,
+                &tr.points,
+                &tr.modes,
+                &known,
+            )?;
+        }
+        self.check_runs(&known)
+    }
+
+    /// No agent id appears twice.
+    fn check_agent_ids(&self) -> Result<(), ReportError> {
+        let mut seen = HashSet::new();
+        for (i, a) in self.agents.iter().enumerate() {
+            if !seen.insert(a.id.as_str()) {
+                return Err(invalid(
+                    format!("agents[{i}].id"),
+                    format!("the agent id '{}' appears twice", a.id),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Box requirements and pipes have at most [`MAX_REQUIREMENT_PARTS`] parts.
+    fn check_requirement_sizes(&self) -> Result<(), ReportError> {
         for (k, item) in self.requirement.items.iter().enumerate() {
             use crate::reach::RequirementItem as R;
             let parts = match item {
@@ -167,88 +191,57 @@ impl Report {
                 }
             }
         }
-        for (p, part) in self.partitions.iter().enumerate() {
-            let pp = format!("partitions[{p}]");
-            if part.init.len() > self.agents.len() {
+        Ok(())
+    }
+
+    /// Partition `part` (at `pp`): at most one initial box per agent, each
+    /// of its agent's dimension, and its tree (see [`check_tree`]).
+    fn check_partition(
+        &self,
+        pp: &str,
+        part: &PartitionRecord,
+        known: &Known,
+    ) -> Result<(), ReportError> {
+        if part.init.len() > self.agents.len() {
+            return Err(invalid(
+                format!("{pp}.init"),
+                format!("{} boxes for {} agents", part.init.len(), self.agents.len()),
+            ));
+        }
+        for (a, b) in part.init.iter().enumerate() {
+            let n = self.agents[a].state_names.len();
+            if b.dim() != n {
                 return Err(invalid(
-                    format!("{pp}.init"),
-                    format!("{} boxes for {} agents", part.init.len(), self.agents.len()),
+                    format!("{pp}.init[{a}]"),
+                    format!(
+                        "expected {n} dimensions (the states of {}), got {}",
+                        self.agents[a].id,
+                        b.dim()
+                    ),
                 ));
             }
-            for (a, b) in part.init.iter().enumerate() {
-                let n = self.agents[a].state_names.len();
-                if b.dim() != n {
-                    return Err(invalid(
-                        format!("{pp}.init[{a}]"),
-                        format!(
-                            "expected {n} dimensions (the states of {}), got {}",
-                            self.agents[a].id,
-                            b.dim()
-                        ),
-                    ));
-                }
-            }
-            let Some(tree) = &part.tree else { continue };
-            let nodes = tree.nodes.len();
-            for (i, node) in tree.nodes.iter().enumerate() {
-                let np = format!("{pp}.tree.nodes[{i}]");
-                let links = node.parent.iter().map(|&p| ("parent", p));
-                let links = links.chain(node.children.iter().map(|&c| ("children", c)));
-                for (what, j) in links {
-                    if j >= nodes {
-                        return Err(invalid(
-                            format!("{np}.{what}"),
-                            format!("node {j} does not exist (the tree has {nodes})"),
-                        ));
-                    }
-                }
-                for (j, na) in node.agents.iter().enumerate() {
-                    let ap = format!("{np}.agents[{j}]");
-                    let n = known(format!("{ap}.agent"), &na.agent)?;
-                    if na.init.dim() != n {
-                        return Err(invalid(
-                            format!("{ap}.init"),
-                            format!(
-                                "expected {n} dimensions (the states of {}), got {}",
-                                na.agent,
-                                na.init.dim()
-                            ),
-                        ));
-                    }
-                    if !na.boxes.is_empty() && na.boxes.dim() != n {
-                        return Err(invalid(
-                            format!("{ap}.boxes[0].lo"),
-                            format!(
-                                "expected {n} values (the states of {}), got {}",
-                                na.agent,
-                                na.boxes.dim()
-                            ),
-                        ));
-                    }
-                }
-            }
         }
-        for (i, tr) in self.traces.iter().enumerate() {
-            check_rows(
-                &format!("traces[{i}]"),
-                &tr.agent,
-                &tr.points,
-                &tr.modes,
-                &known,
-            )?;
+        match &part.tree {
+            Some(tree) => check_tree(pp, tree, known),
+            None => Ok(()),
         }
+    }
+
+    /// The runs of the counterexample, of falsification and of DaRePC; every
+    /// DaRePC run record names a stored trace.
+    fn check_runs(&self, known: &Known) -> Result<(), ReportError> {
         if let Some(c) = &self.counterexample {
-            check_run("counterexample.run", &c.run, &known)?;
+            check_run("counterexample.run", &c.run, known)?;
         }
         if let Some(f) = &self.falsify {
-            check_run("falsify.best_run", &f.best_run, &known)?;
+            check_run("falsify.best_run", &f.best_run, known)?;
             if let Some(c) = &f.counterexample {
-                check_run("falsify.counterexample.run", &c.run, &known)?;
+                check_run("falsify.counterexample.run", &c.run, known)?;
             }
         }
         if let Some(d) = &self.darepc {
             if let Some(c) = d.counterexample.as_ref().and_then(|c| c.run.as_ref()) {
-                check_run("darepc.counterexample.run.run", &c.run, &known)?;
+                check_run("darepc.counterexample.run.run", &c.run, known)?;
             }
             let runs = d.runs.iter().flat_map(|r| {
                 let inside = r.inside.iter().enumerate().map(|(i, x)| ("inside", i, x));
@@ -267,6 +260,51 @@ impl Report {
     }
 }
 
+/// The tree of the partition at `pp`: links point at its nodes, and every
+/// node agent is a known agent with boxes of its dimension.
+fn check_tree(pp: &str, tree: &TreeRecord, known: &Known) -> Result<(), ReportError> {
+    let nodes = tree.nodes.len();
+    for (i, node) in tree.nodes.iter().enumerate() {
+        let np = format!("{pp}.tree.nodes[{i}]");
+        let links = node.parent.iter().map(|&p| ("parent", p));
+        let links = links.chain(node.children.iter().map(|&c| ("children", c)));
+        for (what, j) in links {
+            if j >= nodes {
+                return Err(invalid(
+                    format!("{np}.{what}"),
+                    format!("node {j} does not exist (the tree has {nodes})"),
+                ));
+            }
+        }
+        for (j, na) in node.agents.iter().enumerate() {
+            let ap = format!("{np}.agents[{j}]");
+            let n = known(format!("{ap}.agent"), &na.agent)?;
+            if na.init.dim() != n {
+                return Err(invalid(
+                    format!("{ap}.init"),
+                    format!(
+                        "expected {n} dimensions (the states of {}), got {}",
+                        na.agent,
+                        na.init.dim()
+                    ),
+                ));
+            }
+            if !na.boxes.is_empty() && na.boxes.dim() != n {
+                return Err(invalid(
+                    format!("{ap}.boxes[0].lo"),
+                    format!(
+                        "expected {n} values (the states of {}), got {}",
+                        na.agent,
+                        na.boxes.dim()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Looks up an agent's state count by id; the error names the path.
 type Known<'a> = dyn Fn(String, &str) -> Result<usize, ReportError> + 'a;
 
 fn check_run(path: &str, run: &Run, known: &Known) -> Result<(), ReportError> {
