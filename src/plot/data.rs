@@ -3,7 +3,7 @@
 use std::collections::{BTreeMap, HashMap, HashSet};
 
 use super::span::{pad, Rect, Span};
-use super::{resolve_var, Axis, Var};
+use super::{clip_text, resolve_var, Axis, Var};
 use crate::reach::RequirementItem;
 use crate::report::{NodeRecord, Report, TubeRecord};
 
@@ -18,14 +18,6 @@ const MAX_TUBE_LABELS: usize = 8;
 
 /// Most characters of a name drawn.
 const MAX_NAME: usize = 60;
-
-/// `s` cut to `n` characters, with an ellipsis when cut.
-pub(crate) fn clip_text(s: &str, n: usize) -> String {
-    match s.char_indices().nth(n) {
-        Some((i, _)) => format!("{}…", &s[..i]),
-        None => s.to_string(),
-    }
-}
 
 /// Connected pieces of a curve (split where a value is not finite).
 pub(crate) type Segments = Vec<Vec<(f64, f64)>>;

@@ -21,6 +21,7 @@ mod contract;
 mod data;
 mod draw;
 mod envmap;
+mod figure;
 #[cfg(test)]
 mod fuzz;
 mod heatmap;
@@ -31,10 +32,9 @@ mod style;
 #[cfg(test)]
 mod tests;
 
-use std::path::Path;
-
 pub use contract::contract_band_svg;
 pub use envmap::environment_map_svg;
+pub use figure::{plot_result, render_svg, write_svg};
 pub use heatmap::{error_map_svg, MapValue};
 
 use crate::report::{Report, ReportError};
@@ -94,7 +94,15 @@ pub enum PlotError {
 
 /// A list of names for a message, cut to about 200 characters.
 fn clip_list(names: &[String]) -> String {
-    data::clip_text(&names.join(", "), 200)
+    clip_text(&names.join(", "), 200)
+}
+
+/// `s` cut to `n` characters, with an ellipsis when cut.
+pub(crate) fn clip_text(s: &str, n: usize) -> String {
+    match s.char_indices().nth(n) {
+        Some((i, _)) => format!("{}…", &s[..i]),
+        None => s.to_string(),
+    }
 }
 
 /// What to plot and how large.
@@ -181,26 +189,6 @@ pub fn default_axes(report: &Report) -> (String, String) {
     (x, y)
 }
 
-/// The axis names to plot: empty fields of `opts` are chosen from [`default_axes`].
-fn chosen_axes(report: &Report, opts: &PlotOptions) -> (String, String) {
-    let (dx, dy) = default_axes(report);
-    let x = if opts.x.trim().is_empty() {
-        dx.clone()
-    } else {
-        opts.x.trim().to_string()
-    };
-    let y = if !opts.y.trim().is_empty() {
-        opts.y.trim().to_string()
-    } else if resolve_var(report, &dx).ok() != resolve_var(report, &x).ok() {
-        // A time plot (or another x) with the default y: the first default
-        // axis that is not already the horizontal one.
-        dx
-    } else {
-        dy
-    };
-    (x, y)
-}
-
 /// Every plottable variable of the report, qualified.
 fn known_vars(report: &Report) -> Vec<String> {
     let mut v = vec!["t".to_string()];
@@ -255,156 +243,5 @@ pub(crate) fn var_name(report: &Report, v: Var) -> String {
             let a = &report.agents[agent];
             format!("{}.{}", a.id, a.state_names[index])
         }
-    }
-}
-
-fn axis(report: &Report, name: &str) -> Result<Axis, PlotError> {
-    let var = resolve_var(report, name)?;
-    let name = var_name(report, var);
-    let unit = match var {
-        Var::Time => "s".to_string(),
-        Var::State { agent, index } => report.agents[agent]
-            .units
-            .get(index)
-            .map(|u| u.trim().to_string())
-            .unwrap_or_default(),
-    };
-    let shown = data::clip_text(&name, 60);
-    let label = if unit.is_empty() {
-        shown
-    } else {
-        format!("{shown} [{}]", data::clip_text(&unit, 20))
-    };
-    Ok(Axis { var, name, label })
-}
-
-/// Render to an SVG string.
-///
-/// An empty `opts.x` is the default horizontal axis; an empty `opts.y` is the
-/// first of the default axes that differs from `x` (so the default options,
-/// `x = "t"`, give a time plot of the first state, or of `report.plot`'s
-/// choice). Use [`default_axes`] for both axes to get the preferred phase plot.
-pub fn render_svg(report: &Report, opts: &PlotOptions) -> Result<String, PlotError> {
-    report.validate()?;
-    let (xn, yn) = chosen_axes(report, opts);
-    let x = axis(report, &xn)?;
-    let y = axis(report, &yn)?;
-    let scene = data::Scene::collect(report, &x, &y, opts.max_traces);
-    if scene.is_empty() {
-        return Err(PlotError::NoData {
-            x: x.name,
-            y: y.name,
-        });
-    }
-    let (mut xr, mut yr) = scene.view_ranges();
-    let given = |r: Option<[f64; 2]>, s: &mut span::Span| {
-        if let Some([lo, hi]) = r {
-            *s = span::Span { lo, hi };
-        }
-    };
-    given(opts.x_range, &mut xr);
-    given(opts.y_range, &mut yr);
-    let ratio = xr.width() / yr.width();
-    let chosen = opts.x_range.is_none() && opts.y_range.is_none();
-    if chosen && same_length_unit(report, x.var, y.var) && (0.2..5.0).contains(&ratio) {
-        // Two positions in one length unit and of comparable extent (a top or
-        // side view of a course): equal scales, so distances and angles read
-        // true. (A 3° glide path would flatten to a line: left alone.)
-        let (pw, ph) = (
-            opts.width.max(160) as f64 - 90.0,
-            opts.height.max(120) as f64 - 80.0,
-        );
-        let per_px = (xr.width() / pw).max(yr.width() / ph);
-        let grow = |s: &mut span::Span, px: f64| {
-            let extra = 0.5 * (per_px * px - s.width());
-            s.lo -= extra;
-            s.hi += extra;
-        };
-        grow(&mut xr, pw);
-        grow(&mut yr, ph);
-    }
-    let title = opts.title.clone().unwrap_or_else(|| {
-        format!(
-            "{}: {} \u{2014} {}",
-            data::clip_text(&report.scenario.name, 60),
-            data::clip_text(&report.analysis, 20),
-            report.verdict
-        )
-    });
-    let fig = style::Figure {
-        scene: &scene,
-        x: &x,
-        y: &y,
-        title: &title,
-        width: opts.width.max(160),
-        height: opts.height.max(120),
-    };
-    let hulls = shade::slot_hulls(report);
-    // The legend entry for shading changes the legend's size: plan with a
-    // first guess, then shade the final view.
-    let guess = !shade::violation_cells(report, &x, &y, xr, yr, &hulls).is_empty();
-    drawable(&x, xr)?;
-    drawable(&y, yr)?;
-    let frame = fig.plan(xr, yr, guess).map_err(PlotError::Draw)?;
-    drawable(&y, frame.yr)?;
-    let shading = shade::violation_cells(report, &x, &y, frame.xr, frame.yr, &hulls);
-    fig.render(&frame, &shading).map_err(PlotError::Draw)
-}
-
-/// Whether the view `s` of axis `a` can be drawn: finite ends, a finite
-/// positive width, and room for the ticks between its ends.
-fn drawable(a: &Axis, s: span::Span) -> Result<(), PlotError> {
-    let w = s.width();
-    let ok = s.lo.is_finite()
-        && s.hi.is_finite()
-        && w.is_finite()
-        && w > 0.0
-        // A tenth of the width must be representable next to the ends.
-        && w > 1e-12 * s.lo.abs().max(s.hi.abs());
-    if ok {
-        Ok(())
-    } else {
-        Err(PlotError::Range {
-            axis: data::clip_text(&a.name, 60),
-            lo: s.lo,
-            hi: s.hi,
-        })
-    }
-}
-
-/// What `versa plot` does: read a result file's text as untrusted input
-/// ([`Report::from_json`]: errors name the path in the file) and render
-/// `x` against `y` (each defaulting to [`default_axes`]).
-pub fn plot_result(text: &str, x: Option<&str>, y: Option<&str>) -> Result<String, PlotError> {
-    let report = Report::from_json(text)?;
-    let (dx, dy) = default_axes(&report);
-    let opts = PlotOptions {
-        x: x.map_or(dx, str::to_string),
-        y: y.map_or(dy, str::to_string),
-        ..PlotOptions::default()
-    };
-    render_svg(&report, &opts)
-}
-
-/// Render and write to a file.
-pub fn write_svg(report: &Report, opts: &PlotOptions, path: &Path) -> Result<(), PlotError> {
-    let svg = render_svg(report, opts)?;
-    std::fs::write(path, svg)?;
-    Ok(())
-}
-
-/// Whether two state variables share a length unit (m, cm, mm, km).
-fn same_length_unit(report: &Report, x: Var, y: Var) -> bool {
-    let unit = |v: Var| match v {
-        Var::State { agent, index } => report
-            .agents
-            .get(agent)
-            .and_then(|a| a.units.get(index))
-            .cloned(),
-        Var::Time => None,
-    };
-    match (unit(x), unit(y)) {
-        (Some(a), Some(b)) => a == b && matches!(a.as_str(), "m" | "cm" | "mm" | "km"),
-        _ => false,
     }
 }

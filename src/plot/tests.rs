@@ -179,8 +179,8 @@ fn violated_requirement_is_shaded_and_the_counterexample_labelled() {
     }
     assert!(svg.contains("fill=\"#D62728\""));
     // The shaded cells are where y >= 2.42 for sure.
-    let x = super::axis(&r, "osc.x").unwrap();
-    let y = super::axis(&r, "osc.y").unwrap();
+    let x = super::figure::axis(&r, "osc.x").unwrap();
+    let y = super::figure::axis(&r, "osc.y").unwrap();
     let (xr, yr) = Scene::collect(&r, &x, &y, 50).view_ranges();
     let cells = shade::violation_cells(&r, &x, &y, xr, yr, &slot_hulls(&r));
     assert!(!cells.is_empty());
@@ -206,8 +206,8 @@ fn unsafe_items_shade_where_they_surely_hold() {
         },
         2.0,
     );
-    let x = super::axis(&r, "osc.x").unwrap();
-    let y = super::axis(&r, "osc.y").unwrap();
+    let x = super::figure::axis(&r, "osc.x").unwrap();
+    let y = super::figure::axis(&r, "osc.y").unwrap();
     let (xr, yr) = Scene::collect(&r, &x, &y, 50).view_ranges();
     let cells = shade::violation_cells(&r, &x, &y, xr, yr, &slot_hulls(&r));
     assert!(!cells.is_empty());
@@ -270,8 +270,8 @@ fn box_requirements_are_drawn_on_their_variable_only() {
     assert!(svg.contains("requirement R(t)"));
     assert!(svg.contains("stroke=\"#1F77B4\""));
     // The unbounded piece does not blow up the range.
-    let x = super::axis(&r, "t").unwrap();
-    let y = super::axis(&r, "ball.x").unwrap();
+    let x = super::figure::axis(&r, "t").unwrap();
+    let y = super::figure::axis(&r, "ball.x").unwrap();
     let (_, yr) = Scene::collect(&r, &x, &y, 50).view_ranges();
     assert!(yr.hi < 13.0 && yr.lo > -2.0, "{yr:?}");
     let v_plot = PlotOptions {
@@ -338,8 +338,8 @@ fn many_boxes_are_merged_soundly() {
     r.partitions = vec![p; 20];
     let total = tube_boxes(&r);
     assert!(total > 4000);
-    let x = super::axis(&r, "osc.x").unwrap();
-    let y = super::axis(&r, "osc.y").unwrap();
+    let x = super::figure::axis(&r, "osc.x").unwrap();
+    let y = super::figure::axis(&r, "osc.y").unwrap();
     let scene = Scene::collect(&r, &x, &y, 50);
     assert!(
         scene.tubes.len() <= 4000 && scene.tubes.len() >= total / 3,

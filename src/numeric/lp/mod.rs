@@ -17,13 +17,14 @@
 
 mod design;
 mod newton;
+mod solve;
 
 pub use design::Design;
+pub use solve::frisch_newton;
 
 use nalgebra::{DMatrix, DVector};
 
 use super::max_abs;
-use newton::{newton_step, Linearisation, Steps};
 
 /// Maximum number of interior-point iterations per solve.
 const MAX_ITER: usize = 100;
@@ -154,20 +155,6 @@ impl Iterate {
             fit: vec![0.0; n],
         }
     }
-
-    /// Moves by `ap` along the primal and `ad` along the dual part of `dir`.
-    fn advance(&mut self, dir: &newton::Direction, ap: f64, ad: f64) {
-        for i in 0..self.a.len() {
-            self.a[i] += ap * dir.da[i];
-            self.s[i] -= ap * dir.da[i];
-            self.z[i] += ad * dir.dz[i];
-            self.w[i] += ad * dir.dw[i];
-            self.fit[i] += ad * dir.t[i];
-        }
-        for (b, v) in self.beta.iter_mut().zip(&dir.db) {
-            *b += ad * v;
-        }
-    }
 }
 
 /// The best certified bounds seen so far.
@@ -226,50 +213,6 @@ impl Best {
         };
         (1.0 - ETA_GAP_FACTOR * rel_gap).clamp(MIN_STEP_FRACTION, MAX_STEP_FRACTION)
     }
-}
-
-/// Solves the LP of the module documentation for `design` (`Z`), target `y`
-/// and level `tau`; `offset` is a constant part of the objective that the
-/// relative gap leaves out.
-///
-/// Primal: `max y'a` s.t. `Z'a = (1 - tau) Z'1`, `a + s = 1`, `a, s >= 0`.
-/// Its dual: `beta` free and `z, w >= 0` with `Z beta + w - z = y`, so
-/// `w - z` is the residual. Complementarity `a z = s w = mu` is driven to
-/// zero by Mehrotra predictor–corrector steps with Gondzio centrality
-/// correctors. Every iterate is certified: the pinball loss of `beta` bounds
-/// the optimum from above, and `y'a - (1 - tau) 1'y` of a feasible `a` from
-/// below. After the iterations a vertex through `r` observations is tried
-/// ("purification") and kept if it is no worse.
-pub fn frisch_newton(design: &Design, y: &[f64], tau: f64, offset: f64) -> IpmSolution {
-    let (n, r) = (design.nrows(), design.ncols());
-    let lp = Problem::new(design, y, tau, offset);
-    let mut pt = Iterate::start(&lp);
-    let mut lin = Linearisation::new(n, r);
-    let mut steps = Steps::new(n, r);
-    let mut best = Best {
-        beta: pt.beta.clone(),
-        upper: f64::INFINITY,
-        lower: f64::NEG_INFINITY,
-        a: Vec::new(),
-    };
-    let mut iterations = 0;
-    let mut stalls = 0;
-    loop {
-        best.record(&lp, &pt, &mut lin.rp);
-        if best.closed(&lp) || iterations >= MAX_ITER || stalls >= 3 {
-            break;
-        }
-        iterations += 1;
-        let eta = best.step_fraction(offset);
-        let Some((ap, ad)) = newton_step(&lp, &pt, &mut lin, &mut steps, eta) else {
-            break;
-        };
-        if ap < 1e-12 && ad < 1e-12 {
-            stalls += 1;
-        }
-        pt.advance(&steps.dir, ap, ad);
-    }
-    purify(&lp, pt, best, iterations)
 }
 
 /// The solution from the best bounds, after trying the vertex through the

@@ -345,3 +345,19 @@ pub(super) fn newton_step(
     }
     Some((ap, ad))
 }
+
+impl Iterate {
+    /// Moves by `ap` along the primal and `ad` along the dual part of `dir`.
+    pub(super) fn advance(&mut self, dir: &Direction, ap: f64, ad: f64) {
+        for i in 0..self.a.len() {
+            self.a[i] += ap * dir.da[i];
+            self.s[i] -= ap * dir.da[i];
+            self.z[i] += ad * dir.dz[i];
+            self.w[i] += ad * dir.dw[i];
+            self.fit[i] += ad * dir.t[i];
+        }
+        for (b, v) in self.beta.iter_mut().zip(&dir.db) {
+            *b += ad * v;
+        }
+    }
+}
