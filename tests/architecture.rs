@@ -249,10 +249,7 @@ fn every_module_is_on_a_floor() {
 /// it stays: a circle lying wholly in that file's directory and passing
 /// through it is allowed. An entry that no circle matches any more fails the
 /// test, so that it is removed.
-const KNOWN_CIRCLES: &[(&str, &str)] = &[(
-    "cli/mod.rs",
-    "cli/mod.rs keeps load, load_only, budget and sanitize for the subcommands it calls; it is being rewritten",
-)];
+const KNOWN_CIRCLES: &[(&str, &str)] = &[];
 
 /// Whether `c` can start an identifier or continue one.
 fn ident_char(c: char) -> bool {

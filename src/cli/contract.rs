@@ -10,7 +10,8 @@ use crate::contracts::{Conformance, Contract, Dataset};
 use crate::plot::contract_band_svg;
 use crate::scenario::Registry;
 
-use super::{load_only, progress, sanitize};
+use super::common::{load_only, sanitize};
+use super::progress;
 
 /// The `contract` sub-commands.
 #[derive(Subcommand)]
@@ -102,7 +103,7 @@ fn learn(
     }
     let total = setup.samples.saturating_add(setup.validation) as u64;
     let n = setup.samples;
-    super::budget(
+    super::common::budget(
         scenario,
         crate::scenario::budget::contract(&loaded.scenario, &p, n, "--samples"),
     )?;

@@ -14,7 +14,8 @@ use crate::report::Report;
 use crate::run::{darepc_samples, Analysis};
 use crate::scenario::{Registry, Request};
 
-use super::{driver, load_only, progress, sanitize, Common};
+use super::common::{driver, load_only, sanitize, Common};
+use super::progress;
 
 /// Settings from the command line besides the common ones.
 pub struct Flags {

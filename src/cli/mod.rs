@@ -17,6 +17,7 @@
 //! ```
 
 mod args;
+mod common;
 mod contract;
 mod darepc;
 mod keypoint_data;
@@ -27,18 +28,17 @@ mod render_lab;
 mod summary;
 mod track;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
 
 use anyhow::{Context, Result};
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand, ValueEnum};
 
 use crate::analysis::Verdict;
 use crate::plot::{self, PlotOptions};
-use crate::report::{Detail, Report};
-use crate::run::Driver;
-use crate::scenario::{self, Loaded, Registry, Request};
+use crate::report::Report;
+use crate::scenario::{Loaded, Registry, Request};
+use common::{driver, load, sanitize, Common};
 
 /// Simulation-based reachability for hybrid, vision-in-the-loop control systems.
 #[derive(Parser)]
@@ -182,51 +182,6 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-}
-
-#[derive(Args)]
-struct Common {
-    /// The scenario file.
-    scenario: PathBuf,
-    /// Output directory (default: `out/<scenario name>`).
-    #[arg(long)]
-    out: Option<PathBuf>,
-    /// Keep every tube box and trace row in result.json (default: each tube merged to `--tube-boxes` boxes that enclose the originals, each trace thinned to `--trace-points` rows).
-    #[arg(long)]
-    full_detail: bool,
-    /// Most boxes per tube in result.json.
-    #[arg(long, default_value_t = 300, conflicts_with = "full_detail", value_parser = clap::value_parser!(u64).range(1..))]
-    tube_boxes: u64,
-    /// Most rows per trace in result.json (min/max decimation; at least 8 per value of a row are kept).
-    #[arg(long, default_value_t = 500, conflicts_with = "full_detail", value_parser = clap::value_parser!(u64).range(1..))]
-    trace_points: u64,
-    /// Stop the analysis after this many seconds (checked between refinement levels, DaRePC partitions and falsification generations): what is left is `unknown`, and result.json says `"termination": "time-limit"`.
-    #[arg(long, value_name = "SECONDS", value_parser = seconds, allow_hyphen_values = true)]
-    time_limit: Option<f64>,
-}
-
-/// A time limit in seconds: finite and not negative.
-fn seconds(s: &str) -> Result<f64, String> {
-    match s.trim().parse::<f64>() {
-        Ok(v) if (0.0..1e9).contains(&v) => Ok(v),
-        Ok(v) => Err(format!("{v} is not a number of seconds in [0, 1e9)")),
-        Err(_) => Err(format!("'{s}' is not a number of seconds")),
-    }
-}
-
-impl Common {
-    /// What result.json keeps.
-    fn detail(&self) -> Detail {
-        if self.full_detail {
-            Detail::FULL
-        } else {
-            let n = |v: u64| Some(usize::try_from(v).unwrap_or(usize::MAX));
-            Detail {
-                tube_boxes: n(self.tube_boxes),
-                trace_points: n(self.trace_points),
-            }
-        }
-    }
 }
 
 /// `versa`'s `main` with the agent and observer kinds of `registry`: parse
@@ -423,20 +378,6 @@ fn is_darepc_result(text: &str) -> bool {
         .is_ok_and(|v| v.get("result").is_some() && v.get("timing").is_some())
 }
 
-/// Load a scenario file as it is (a `contract` sensor without a file still waits for its contract).
-fn load_only(path: &Path, registry: &Registry) -> Result<Loaded> {
-    scenario::load(path, registry).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
-}
-
-/// Load a scenario file and learn the contract a `contract` sensor without a file waits for (with progress).
-fn load(path: &Path, registry: &Registry) -> Result<Loaded> {
-    let mut loaded = load_only(path, registry)?;
-    loaded
-        .learn_pending(&Driver::new(&progress::Bars::new()))
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    Ok(loaded)
-}
-
 /// Load the scenario of `common` and run `req` on it through the library's
 /// front door, with progress bars, the time limit and the file as provenance.
 fn analyse(common: &Common, registry: &Registry, req: &Request) -> Result<(Loaded, Report)> {
@@ -448,23 +389,6 @@ fn analyse(common: &Common, registry: &Registry, req: &Request) -> Result<(Loade
         .run(req, &driver)
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok((loaded, report))
-}
-
-/// The driver of `common`'s analysis: progress on `bars`, its time limit,
-/// the scenario file as provenance.
-fn driver<'a>(common: &Common, bars: &'a progress::Bars) -> Driver<'a> {
-    let path = &common.scenario;
-    let text = std::fs::read(path).unwrap_or_default();
-    let driver = Driver::new(bars).source(path.display().to_string(), text);
-    match common.time_limit {
-        Some(s) => driver.time_limit(Duration::from_secs_f64(s)),
-        None => driver,
-    }
-}
-
-/// A budget check of a command-line override, as a load error would read.
-fn budget(path: &Path, r: Result<(), crate::hybrid::ScenarioError>) -> Result<()> {
-    r.map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
 /// [`analyse`], then write the result file and plots and print the summary.
@@ -503,16 +427,4 @@ fn finish(common: &Common, loaded: &Loaded, mut report: Report) -> Result<Report
     }
     summary::print(&report, &written);
     Ok(report)
-}
-
-fn sanitize(s: &str) -> String {
-    s.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
 }

@@ -9,7 +9,8 @@ use crate::contracts::ErrorMap;
 use crate::plot::{error_map_svg, MapValue};
 use crate::scenario::Registry;
 
-use super::{load, progress, sanitize};
+use super::common::{load, sanitize};
+use super::progress;
 
 /// The `observer` sub-commands.
 #[derive(Subcommand)]

@@ -16,7 +16,7 @@ use crate::perception::camera::{
 use crate::scenario::Registry;
 
 use super::args::numbers;
-use super::load;
+use super::common::load;
 
 /// The environment grid of `--grid`: rows of ambient light…
 const GRID_AMBIENT: [f64; 3] = [0.2, 0.7, 1.2];

@@ -9,7 +9,7 @@ use crate::analysis::{simulate, SimulateOptions};
 use crate::scenario::Registry;
 
 use super::args::numbers;
-use super::load;
+use super::common::load;
 
 /// The `q`-quantile of sorted values.
 fn quantile(v: &[f64], q: f64) -> f64 {

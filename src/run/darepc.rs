@@ -6,7 +6,7 @@ use std::time::Instant;
 use super::analysis::{DarepcSpec, DataSource};
 use super::cache::{self, CacheKey};
 use super::driver::Driver;
-use super::RunError;
+use super::error::RunError;
 use crate::analysis::darepc::{darepc, validate_runs, Hooks};
 use crate::contracts::{ContractError, Dataset};
 use crate::hybrid::Scenario;
