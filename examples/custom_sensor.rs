@@ -1,8 +1,10 @@
 //! A user-written set-valued sensor in the closed loop: a car keeps to the
 //! lane `y = 0`, steering from a range-bearing fix on a beacon. The fix's
 //! range and bearing carry bounded noise. The sensor gives the engine both
-//! semantics: random observations for simulations, and a box of observation
-//! errors for the reach tubes. The car is verified to stay within 0.8 m of
+//! semantics: random observations for simulations (`Sensor`), and a box of
+//! observation errors for the reach tubes (`SetSensor`, declared by
+//! `Sensor::as_set`; a sensor without it simulates but cannot be verified
+//! with). The car is verified to stay within 0.8 m of
 //! the lane, and its tubes are checked to hold noisy simulations and to be
 //! wider than with an ideal sensor.
 //!
@@ -41,6 +43,25 @@ impl Sensor for RangeBearing {
         Ok(())
     }
 
+    /// The sensor has set semantics: the `SetSensor` impl below.
+    fn as_set(&self) -> Option<&dyn SetSensor> {
+        Some(self)
+    }
+
+    /// Reported beside the verdict ("assumes" in the CLI summary).
+    fn assumption(&self) -> Option<String> {
+        Some(format!(
+            "range error within ±{} m and bearing error within ±{} rad",
+            self.range_noise, self.bearing_noise
+        ))
+    }
+
+    fn time_invariant(&self) -> bool {
+        true
+    }
+}
+
+impl SetSensor for RangeBearing {
     /// Set semantics in error form, `y = x + e`, which the reach engine uses.
     /// With r the true range, the position error is
     /// `r (u(b) − u(b + δb)) − δr u(b + δb)`, so `|e| ≤ r·bearing_noise +
@@ -71,18 +92,6 @@ impl Sensor for RangeBearing {
     fn observe_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
         let e = self.error_set(t, x)?;
         Ok(x.iter().zip(&e).map(|(&xi, &ei)| xi + ei).collect())
-    }
-
-    /// Reported beside the verdict ("assumes" in the CLI summary).
-    fn assumption(&self) -> Option<String> {
-        Some(format!(
-            "range error within ±{} m and bearing error within ±{} rad",
-            self.range_noise, self.bearing_noise
-        ))
-    }
-
-    fn time_invariant(&self) -> bool {
-        true
     }
 }
 

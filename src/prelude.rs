@@ -49,4 +49,6 @@ pub use crate::reach::{
 };
 pub use crate::report::{Detail, Report};
 pub use crate::scenario::{Loaded, Params, Registry};
-pub use crate::sensors::{ErrorScript, Ideal, NoisyBox, Scripted, Sensor, SensorError, SensorRun};
+pub use crate::sensors::{
+    ErrorScript, Ideal, NoisyBox, Scripted, Sensor, SensorError, SensorRun, SetSensor,
+};

@@ -18,7 +18,7 @@ use versa::contracts::{ContractSensor, ObserverSensor};
 use versa::geom::{mix, rng_for, BoxN, Interval};
 use versa::hybrid::simulate_run;
 use versa::scenario::{self, Registry};
-use versa::sensors::Sensor;
+use versa::sensors::{Sensor, SetSensor};
 
 fn names() -> Vec<String> {
     ["x", "y", "v"].iter().map(|s| s.to_string()).collect()

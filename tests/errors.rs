@@ -304,7 +304,7 @@ fn controlled(period: f64) -> ExprAgent {
     ExprAgent::new(&s).unwrap()
 }
 
-/// A perception pipeline: point semantics only.
+/// A perception pipeline: point semantics only (no `as_set`).
 struct Pipeline;
 
 impl Sensor for Pipeline {
@@ -320,9 +320,6 @@ impl Sensor for Pipeline {
     ) -> Result<(), SensorError> {
         y.copy_from_slice(x);
         Ok(())
-    }
-    fn observe_set(&self, _t: f64, _x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-        Err(SensorError::NoSetSemantics("pipeline".into()))
     }
 }
 
@@ -360,7 +357,10 @@ fn bad_sensors_and_periods() {
         Ok(_) => panic!("verify must refuse a sensor without set semantics"),
         Err(e) => e.to_string(),
     };
-    assert!(e.contains("no set semantics"), "{e}");
+    assert!(
+        e.contains("sensor 'pipeline' has no set semantics: use a perception contract"),
+        "{e}"
+    );
     let e = err(Scenario::builder("t")
         .agent(spec("a", Arc::new(controlled(0.015)), "m", init))
         .horizon(1.0)
@@ -928,7 +928,7 @@ mod fuzz {
                     let _ = c.conformance(&d);
                     let region = c.region.clone();
                     let s = versa::contracts::ContractSensor::new(std::sync::Arc::new(c));
-                    let _ = versa::sensors::Sensor::observe_set(&s, 0.0, region.intervals());
+                    let _ = versa::sensors::SetSensor::observe_set(&s, 0.0, region.intervals());
                 }
                 Err(e) => assert_field_error(&e.to_string(), &format!("seed {seed}")),
             }

@@ -39,6 +39,15 @@ impl Sensor for DomainNoise {
         y[0] = x[0] + rng.random_range(-self.w..=self.w);
         Ok(())
     }
+    fn as_set(&self) -> Option<&dyn SetSensor> {
+        Some(self)
+    }
+    fn time_invariant(&self) -> bool {
+        true
+    }
+}
+
+impl SetSensor for DomainNoise {
     fn error_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
         self.check(x)?;
         Ok(vec![Interval::raw(-self.w, self.w)])
@@ -46,9 +55,6 @@ impl Sensor for DomainNoise {
     fn observe_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
         let e = self.error_set(t, x)?;
         Ok(vec![x[0] + e[0]])
-    }
-    fn time_invariant(&self) -> bool {
-        true
     }
 }
 

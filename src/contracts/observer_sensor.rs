@@ -3,11 +3,13 @@
 use std::sync::Arc;
 
 use super::{Observer, ObserverRun};
-use crate::geom::{Interval, Rng};
+use crate::geom::Rng;
 use crate::sensors::{Sensor, SensorError, SensorRun};
 
 /// The observer ĥ(·, e) at the environment `e`, as a sensor for simulation.
-/// It has no set semantics: verify with a perception contract instead.
+/// It has no set semantics ([`Sensor::as_set`] is `None`): a reach with it
+/// is refused with [`SensorError::NoSetSemantics`]; verify with a perception
+/// contract learned on the observer instead.
 #[derive(Clone)]
 pub struct ObserverSensor {
     observer: Arc<dyn Observer>,
@@ -59,18 +61,6 @@ impl Sensor for ObserverSensor {
             run,
             observed: self.observer.observed().to_vec(),
         }))
-    }
-
-    fn observe_set(&self, _t: f64, _x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-        Err(SensorError::NoSetSemantics(
-            self.observer.kind().to_string(),
-        ))
-    }
-
-    fn error_set(&self, _t: f64, _x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-        Err(SensorError::NoSetSemantics(
-            self.observer.kind().to_string(),
-        ))
     }
 }
 

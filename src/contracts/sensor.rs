@@ -7,7 +7,7 @@ use rand::Rng as _;
 
 use super::Contract;
 use crate::geom::{Interval, Rng};
-use crate::sensors::{Sensor, SensorError};
+use crate::sensors::{Sensor, SensorError, SetSensor};
 
 /// The contract sensor: nominal observation M_c(x), error within ±M_r(x).
 #[derive(Clone, Debug)]
@@ -83,16 +83,6 @@ impl Sensor for ContractSensor {
         Ok(())
     }
 
-    fn observe_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-        self.check_region(x)?;
-        let mut y = x.to_vec();
-        for d in &self.contract.dims {
-            let r = d.max_radius(x);
-            y[d.index] = d.centre.eval_interval(x) + Interval::raw(-r, r);
-        }
-        Ok(y)
-    }
-
     fn assumption(&self) -> Option<String> {
         let c = &self.contract;
         let vars: Vec<&str> = c.dims.iter().map(|d| d.var.as_str()).collect();
@@ -111,6 +101,22 @@ impl Sensor for ContractSensor {
             100.0 * c.training.joint,
             c.environment_text()
         ))
+    }
+
+    fn as_set(&self) -> Option<&dyn SetSensor> {
+        Some(self)
+    }
+}
+
+impl SetSensor for ContractSensor {
+    fn observe_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        self.check_region(x)?;
+        let mut y = x.to_vec();
+        for d in &self.contract.dims {
+            let r = d.max_radius(x);
+            y[d.index] = d.centre.eval_interval(x) + Interval::raw(-r, r);
+        }
+        Ok(y)
     }
 
     fn nominal(&self, _t: f64, x: &[f64], y: &mut [f64]) {

@@ -282,13 +282,12 @@ impl ScenarioBuilder {
         let mode =
             mode_index(a.agent.as_ref(), &a.mode).map_err(|e| invalid(f("mode"), e.to_string()))?;
         let period = self.period_steps(i, a)?;
-        if a.agent.input_dim() > 0 {
-            a.sensor
-                .observe_set(0.0, a.init.intervals())
+        // A pipeline has point semantics only (no `as_set`); analyses that
+        // need sets say so when they run.
+        if let Some(set) = a.sensor.as_set().filter(|_| a.agent.input_dim() > 0) {
+            set.observe_set(0.0, a.init.intervals())
                 .map(|_| ())
                 .or_else(|e| match e {
-                    // A pipeline has point semantics only; analyses that
-                    // need sets say so when they run.
                     SensorError::NoSetSemantics(_) => Ok(()),
                     // A contract still to be learned: checked once it is.
                     SensorError::NotReady(_) => Ok(()),

@@ -233,7 +233,6 @@ mod tests {
     use std::sync::Arc;
 
     use super::*;
-    use crate::geom::Interval;
     use crate::sensors::{Sensor, SensorError};
 
     /// A stateful sensor that remembers the first state it saw and reports it forever.
@@ -274,9 +273,6 @@ mod tests {
         ) -> Result<(), SensorError> {
             y.copy_from_slice(x);
             Ok(())
-        }
-        fn observe_set(&self, _t: f64, _x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-            Err(SensorError::NoSetSemantics("frozen".into()))
         }
         fn start_run(&self, _x0: &[f64], _rng: &mut Rng) -> Option<Box<dyn SensorRun>> {
             self.starts.fetch_add(1, Ordering::SeqCst);

@@ -13,7 +13,7 @@
 //! * With a set-valued sensor the engine reaches one segment at a time over
 //!   an augmented box, takes the box reached at the segment's end, and
 //!   repeats. The observation is taken in error form, `y = ĥ(x) + e` with
-//!   `e ∈ E` ([`Sensor::error_set`]): every observation of every state in
+//!   `e ∈ E` ([`SetSensor::error_set`]): every observation of every state in
 //!   `X` is some `ĥ(x) + e`, and unlike a product `X × Y` the observation
 //!   stays tied to the state it observes (for a stabilising controller
 //!   `X × Y` diverges even with zero noise). A segment spans
@@ -38,7 +38,8 @@
 //!   holds": the node is cut there). A sensor failing on a reachable box
 //!   ([`SensorError::Failed`], e.g. outside a contract's region) ends the
 //!   tube there with the reason ([`ModeReach::failed`]); a sensor with no
-//!   set semantics is an error.
+//!   set semantics ([`Sensor::as_set`] is `None`) is an error,
+//!   [`SensorError::NoSetSemantics`].
 
 use rayon::prelude::*;
 
@@ -51,7 +52,7 @@ use super::tube::Tube;
 use super::ReachError;
 use crate::agents::Agent;
 use crate::geom::{rng_for, BoxN, Interval, Rng};
-use crate::sensors::{Sensor, SensorError};
+use crate::sensors::{set_semantics, Sensor, SensorError, SetSensor};
 
 /// Computes tubes and simulations for one agent in one mode.
 pub struct ModeReacher<'a> {
@@ -156,6 +157,7 @@ impl ModeReacher<'_> {
     #[allow(clippy::too_many_arguments)]
     fn simulate_errors(
         &self,
+        set: &dyn SetSensor,
         mode: usize,
         x0: &[f64],
         errors: &[f64],
@@ -177,7 +179,7 @@ impl ModeReacher<'_> {
             let t = k as f64 * self.dt;
             if self.is_control_step(k, seg_start) && (instant + 1) * n <= errors.len() {
                 let e = &errors[instant * n..(instant + 1) * n];
-                self.sensor.nominal(t, &x, &mut y);
+                set.nominal(t, &x, &mut y);
                 for (yi, ei) in y.iter_mut().zip(e) {
                     *yi += ei;
                 }
@@ -324,9 +326,10 @@ impl ModeReacher<'_> {
         let n = init.dim();
         let (instants, kb) = self.segment_instants(ka, k0, k_end);
         let mut m = instants.len();
-        // A sensor that fails on a reachable box ends the tube there; one
-        // that cannot be used on sets at all is an error.
-        let mut e_boxes = match self.guess_errors(mode, x_box, &instants, ka, k0) {
+        // A sensor that cannot be used on sets at all is an error; one that
+        // fails on a reachable box ends the tube there.
+        let set = set_semantics(self.sensor)?;
+        let mut e_boxes = match self.guess_errors(set, mode, x_box, &instants, ka, k0) {
             Ok(e) => e,
             Err(e @ SensorError::Failed { .. }) => {
                 return Ok(Err(format!("at t = {:.2}: {e}", ka as f64 * self.dt)));
@@ -348,7 +351,7 @@ impl ModeReacher<'_> {
             let (traces, sweeps): (Vec<Vec<f64>>, Vec<Vec<f64>>) = plan
                 .points
                 .par_iter()
-                .map(|p| self.simulate_errors(mode, &p[..n], &p[n..], ka, seg_end, k0, true))
+                .map(|p| self.simulate_errors(set, mode, &p[..n], &p[n..], ka, seg_end, k0, true))
                 .unzip();
             let fit_out = fit(&traces, &sweeps, &plan, &aug, n, ka, self.dt, self.opts);
             let seg = &fit_out.0;
@@ -356,7 +359,7 @@ impl ModeReacher<'_> {
             if m == 1 || seg.is_empty() || fit_out.1.is_some() {
                 return Ok(Ok((fit_out, plan.points.len(), seg_end)));
             }
-            let need = match self.needed_errors(seg, &instants[..m], ka) {
+            let need = match self.needed_errors(set, seg, &instants[..m], ka) {
                 Ok(need) => need,
                 Err(SensorError::Failed { .. }) => {
                     // Some instant's box leaves where the sensor is
@@ -391,6 +394,7 @@ impl ModeReacher<'_> {
     /// instant (the segment starting at grid index `ka`).
     fn needed_errors(
         &self,
+        set: &dyn SetSensor,
         seg: &Tube,
         instants: &[usize],
         ka: usize,
@@ -400,7 +404,7 @@ impl ModeReacher<'_> {
             .map(|&k| {
                 let i = (k - ka).min(seg.len() - 1);
                 let t = k as f64 * self.dt;
-                self.sensor.error_set(t, &seg.intervals(i))
+                set.error_set(t, &seg.intervals(i))
             })
             .collect()
     }
@@ -428,6 +432,7 @@ impl ModeReacher<'_> {
     /// `x_box` then); the others are checked against the tube and grown.
     fn guess_errors(
         &self,
+        set: &dyn SetSensor,
         mode: usize,
         x_box: &[Interval],
         instants: &[usize],
@@ -435,11 +440,11 @@ impl ModeReacher<'_> {
         k0: usize,
     ) -> Result<Vec<Vec<Interval>>, SensorError> {
         let n = x_box.len();
-        let first = self.sensor.error_set(ka as f64 * self.dt, x_box)?;
+        let first = set.error_set(ka as f64 * self.dt, x_box)?;
         let centre: Vec<f64> = x_box.iter().map(|iv| iv.mid()).collect();
         let zeros = vec![0.0; instants.len() * n];
         let last = *instants.last().unwrap_or(&ka);
-        let (trace, _) = self.simulate_errors(mode, &centre, &zeros, ka, last, k0, false);
+        let (trace, _) = self.simulate_errors(set, mode, &centre, &zeros, ka, last, k0, false);
         let row = n;
         let mut out = vec![first];
         for &k in &instants[1..] {
@@ -452,7 +457,7 @@ impl ModeReacher<'_> {
                 .collect();
             // Where the moved box leaves the sensor's domain, the previous
             // guess stands; the check against the tube decides.
-            let guess = match self.sensor.error_set(k as f64 * self.dt, &moved) {
+            let guess = match set.error_set(k as f64 * self.dt, &moved) {
                 Ok(e) => e,
                 Err(SensorError::Failed { .. }) => out[out.len() - 1].clone(),
                 Err(e) => return Err(e),

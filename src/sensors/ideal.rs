@@ -1,6 +1,6 @@
 //! The ideal sensor: `y = x`.
 
-use super::{Sensor, SensorError};
+use super::{Sensor, SensorError, SetSensor};
 use crate::geom::{Interval, Rng};
 
 /// Observes the true state exactly.
@@ -27,15 +27,21 @@ impl Sensor for Ideal {
         Ok(())
     }
 
+    fn as_set(&self) -> Option<&dyn SetSensor> {
+        Some(self)
+    }
+
+    fn is_exact(&self) -> bool {
+        true
+    }
+}
+
+impl SetSensor for Ideal {
     fn observe_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
         Ok(x.to_vec())
     }
 
     fn error_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
         Ok(vec![Interval::point(0.0); x.len()])
-    }
-
-    fn is_exact(&self) -> bool {
-        true
     }
 }

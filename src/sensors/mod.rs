@@ -1,10 +1,12 @@
 //! Sensors: how a controller sees the state.
 //!
-//! A sensor has point semantics ([`Sensor::observe`]: one observation of one
-//! state, possibly random) and, where it has them, set semantics
-//! ([`Sensor::observe_set`]: a box enclosing every possible observation of
-//! every state in a box). A sensor without set semantics (a real perception
-//! pipeline) says so with [`SensorError::NoSetSemantics`], never a guess.
+//! Every sensor has point semantics ([`Sensor::observe`]: one observation
+//! of one state, possibly random). A sensor that also has set semantics (a
+//! box enclosing every possible observation of every state in a box)
+//! declares it: it implements [`SetSensor`] and returns itself from
+//! [`Sensor::as_set`]. A sensor without set semantics (a real perception
+//! pipeline) keeps the default `None`; the reach engine then refuses it with
+//! [`SensorError::NoSetSemantics`], never a guess.
 
 mod ideal;
 mod noisy;
@@ -54,11 +56,16 @@ pub enum SensorError {
 
 /// A sensor: maps the true state to the observed state (same dimensions).
 ///
+/// Only [`kind`](Sensor::kind) and [`observe`](Sensor::observe) are
+/// required: that is enough to simulate. To verify with the sensor, give
+/// it set semantics too: implement [`SetSensor`] and return `Some(self)`
+/// from [`as_set`](Sensor::as_set).
+///
 /// # Example
 ///
 /// ```
 /// use versa::geom::{Interval, Rng};
-/// use versa::sensors::{Sensor, SensorError};
+/// use versa::sensors::{Sensor, SensorError, SetSensor};
 ///
 /// /// Observes every state scaled by a gain in [0.9, 1.1] (a set-valued sensor).
 /// struct Gain;
@@ -69,6 +76,10 @@ pub enum SensorError {
 ///         y.copy_from_slice(x);
 ///         Ok(())
 ///     }
+///     fn as_set(&self) -> Option<&dyn SetSensor> { Some(self) }
+/// }
+///
+/// impl SetSensor for Gain {
 ///     fn observe_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
 ///         Ok(x.iter().map(|&i| i * Interval::raw(0.9, 1.1)).collect())
 ///     }
@@ -76,6 +87,7 @@ pub enum SensorError {
 ///
 /// let y = Gain.observe_set(0.0, &[Interval::raw(1.0, 2.0)]).unwrap();
 /// assert!(y[0].lo <= 0.9 && y[0].hi >= 2.2);
+/// assert!(Gain.as_set().is_some());
 /// ```
 pub trait Sensor: Send + Sync {
     /// Kind name, used in messages and results.
@@ -84,24 +96,14 @@ pub trait Sensor: Send + Sync {
     /// One observation `y` of the state `x` at time `t` (random draws from `rng`).
     fn observe(&self, t: f64, x: &[f64], rng: &mut Rng, y: &mut [f64]) -> Result<(), SensorError>;
 
-    /// A box enclosing every observation of every state in the box `x`.
-    fn observe_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError>;
-
-    /// The observation without error, `ĥ(x)` (default: the state itself).
-    /// Together with [`Sensor::error_set`] it gives the error form of the set
-    /// semantics, `y = ĥ(x) + e`, that the reach engine uses.
-    fn nominal(&self, t: f64, x: &[f64], y: &mut [f64]) {
-        let _ = t;
-        y.copy_from_slice(x);
-    }
-
-    /// A box `E` with `y − ĥ(x) ∈ E` for every state `x` in the box and every
-    /// observation `y` of it. The default derives it from
-    /// [`Sensor::observe_set`] as `Y − X`, which is sound but loses the
-    /// correlation between state and observation; sensors override it.
-    fn error_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-        let y = self.observe_set(t, x)?;
-        Ok(y.iter().zip(x).map(|(&y, &x)| y - x).collect())
+    /// The sensor's set semantics, if it has them: `Some(self)` for a
+    /// sensor that implements [`SetSensor`]. The default, `None`, is a
+    /// point-only sensor (a perception pipeline): it simulates, and a reach
+    /// with it is refused with [`SensorError::NoSetSemantics`] (learn a
+    /// perception contract to verify with it). [`set_semantics`] gives that
+    /// error.
+    fn as_set(&self) -> Option<&dyn SetSensor> {
+        None
     }
 
     /// What a verdict obtained with this sensor assumes about the real
@@ -133,6 +135,43 @@ pub trait Sensor: Send + Sync {
         let _ = (x0, rng);
         None
     }
+}
+
+/// The set semantics of a sensor, which the reach engine uses: a sensor
+/// declares them by implementing this trait and returning `Some(self)` from
+/// [`Sensor::as_set`]. Both semantics must be sound over a box: every
+/// observation [`Sensor::observe`] can make of a state in `x` lies in
+/// [`observe_set`](SetSensor::observe_set)`(x)`, and its error from
+/// [`nominal`](SetSensor::nominal) in [`error_set`](SetSensor::error_set)`(x)`.
+pub trait SetSensor: Sensor {
+    /// A box enclosing every observation of every state in the box `x`.
+    fn observe_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError>;
+
+    /// The observation without error, `ĥ(x)` (default: the state itself).
+    /// Together with [`SetSensor::error_set`] it gives the error form of the
+    /// set semantics, `y = ĥ(x) + e`, that the reach engine uses.
+    fn nominal(&self, t: f64, x: &[f64], y: &mut [f64]) {
+        let _ = t;
+        y.copy_from_slice(x);
+    }
+
+    /// A box `E` with `y − ĥ(x) ∈ E` for every state `x` in the box and every
+    /// observation `y` of it. The default derives it from
+    /// [`SetSensor::observe_set`] as `Y − X`, which is sound but loses the
+    /// correlation between state and observation; sensors override it.
+    fn error_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        let y = self.observe_set(t, x)?;
+        Ok(y.iter().zip(x).map(|(&y, &x)| y - x).collect())
+    }
+}
+
+/// The set semantics of `sensor`, or the error that it has none
+/// ([`SensorError::NoSetSemantics`], naming its kind): what a reach asks
+/// before it uses a sensor on sets.
+pub fn set_semantics(sensor: &dyn Sensor) -> Result<&dyn SetSensor, SensorError> {
+    sensor
+        .as_set()
+        .ok_or_else(|| SensorError::NoSetSemantics(sensor.kind().to_string()))
 }
 
 /// One run of a stateful sensor: observations in time order.

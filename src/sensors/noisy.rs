@@ -2,7 +2,7 @@
 
 use rand::Rng as _;
 
-use super::{Sensor, SensorError};
+use super::{Sensor, SensorError, SetSensor};
 use crate::geom::{Interval, Rng};
 
 /// Observes `y_i = x_i + n_i` with `n_i` uniform in `[-w_i, w_i]` (zero
@@ -83,6 +83,12 @@ impl Sensor for NoisyBox {
         Ok(())
     }
 
+    fn as_set(&self) -> Option<&dyn SetSensor> {
+        Some(self)
+    }
+}
+
+impl SetSensor for NoisyBox {
     fn observe_set(&self, _t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
         self.check(x.len())?;
         Ok(x.iter()

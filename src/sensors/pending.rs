@@ -1,6 +1,6 @@
 //! The sensor of an agent whose contract is still to be learned.
 
-use super::{Sensor, SensorError};
+use super::{Sensor, SensorError, SetSensor};
 use crate::geom::{Interval, Rng};
 
 /// Stands in for a contract sensor until its contract is learned
@@ -42,6 +42,14 @@ impl Sensor for PendingContract {
         Err(self.error())
     }
 
+    /// A contract sensor has set semantics; until it is learned, using
+    /// them is the same error as observing.
+    fn as_set(&self) -> Option<&dyn SetSensor> {
+        Some(self)
+    }
+}
+
+impl SetSensor for PendingContract {
     fn observe_set(&self, _t: f64, _x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
         Err(self.error())
     }

@@ -3,7 +3,7 @@
 
 use std::sync::{Arc, Mutex};
 
-use super::{Sensor, SensorError, SensorRun};
+use super::{set_semantics, Sensor, SensorError, SensorRun, SetSensor};
 use crate::geom::{Interval, Rng};
 
 /// One recorded observation: the time, the true state and what was observed.
@@ -11,6 +11,7 @@ pub type Record = (f64, Vec<f64>, Vec<f64>);
 
 /// Wraps a sensor and keeps every point observation `(t, x, y)` it makes,
 /// through [`Sensor::observe`] and through the runs of a stateful sensor.
+/// It has the set semantics of `inner`, if `inner` has them.
 pub struct Recorder {
     inner: Arc<dyn Sensor>,
     log: Arc<Mutex<Vec<Record>>>,
@@ -48,16 +49,8 @@ impl Sensor for Recorder {
         Ok(())
     }
 
-    fn observe_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-        self.inner.observe_set(t, x)
-    }
-
-    fn nominal(&self, t: f64, x: &[f64], y: &mut [f64]) {
-        self.inner.nominal(t, x, y)
-    }
-
-    fn error_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-        self.inner.error_set(t, x)
+    fn as_set(&self) -> Option<&dyn SetSensor> {
+        self.inner.as_set().map(|_| self as &dyn SetSensor)
     }
 
     fn assumption(&self) -> Option<String> {
@@ -78,6 +71,23 @@ impl Sensor for Recorder {
             inner,
             log: self.log.clone(),
         }))
+    }
+}
+
+impl SetSensor for Recorder {
+    fn observe_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        set_semantics(self.inner.as_ref())?.observe_set(t, x)
+    }
+
+    fn nominal(&self, t: f64, x: &[f64], y: &mut [f64]) {
+        match self.inner.as_set() {
+            Some(s) => s.nominal(t, x, y),
+            None => y.copy_from_slice(x),
+        }
+    }
+
+    fn error_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        set_semantics(self.inner.as_ref())?.error_set(t, x)
     }
 }
 

@@ -14,7 +14,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use super::{Sensor, SensorError, SensorRun};
+use super::{set_semantics, Sensor, SensorError, SensorRun, SetSensor};
 use crate::geom::{Interval, Rng};
 
 /// Keeps scripted observations strictly inside the sensor's set despite rounding.
@@ -46,7 +46,9 @@ impl ErrorScript {
     }
 }
 
-/// A sensor whose observations follow an [`ErrorScript`] inside the sets of `inner`.
+/// A sensor whose observations follow an [`ErrorScript`] inside the sets of
+/// `inner`. It has the set semantics of `inner`; when `inner` has none,
+/// observing through it is [`SensorError::NoSetSemantics`].
 #[derive(Clone)]
 pub struct Scripted {
     inner: Arc<dyn Sensor>,
@@ -65,8 +67,9 @@ impl Scripted {
     /// The observation of `x` at time `t` for observation index `j`.
     fn scripted(&self, j: usize, t: f64, x: &[f64], y: &mut [f64]) -> Result<(), SensorError> {
         let point: Vec<Interval> = x.iter().map(|&v| Interval::point(v)).collect();
-        let e = self.inner.error_set(t, &point)?;
-        self.inner.nominal(t, x, y);
+        let inner = set_semantics(self.inner.as_ref())?;
+        let e = inner.error_set(t, &point)?;
+        inner.nominal(t, x, y);
         for (d, (yd, ed)) in y.iter_mut().zip(&e).enumerate() {
             let half = 0.5 * ed.width();
             *yd += ed.mid()
@@ -105,16 +108,8 @@ impl Sensor for Scripted {
         self.scripted(0, t, x, y)
     }
 
-    fn observe_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-        self.inner.observe_set(t, x)
-    }
-
-    fn nominal(&self, t: f64, x: &[f64], y: &mut [f64]) {
-        self.inner.nominal(t, x, y)
-    }
-
-    fn error_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
-        self.inner.error_set(t, x)
+    fn as_set(&self) -> Option<&dyn SetSensor> {
+        self.inner.as_set().map(|_| self as &dyn SetSensor)
     }
 
     fn assumption(&self) -> Option<String> {
@@ -133,6 +128,23 @@ impl Sensor for Scripted {
     }
 }
 
+impl SetSensor for Scripted {
+    fn observe_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        set_semantics(self.inner.as_ref())?.observe_set(t, x)
+    }
+
+    fn nominal(&self, t: f64, x: &[f64], y: &mut [f64]) {
+        match self.inner.as_set() {
+            Some(s) => s.nominal(t, x, y),
+            None => y.copy_from_slice(x),
+        }
+    }
+
+    fn error_set(&self, t: f64, x: &[Interval]) -> Result<Vec<Interval>, SensorError> {
+        set_semantics(self.inner.as_ref())?.error_set(t, x)
+    }
+}
+
 /// The observed dimensions of `sensor` over the box `x`: those whose error
 /// box has positive, finite width. Empty when the sensor is exact or has no
 /// set semantics (it cannot be scripted).
@@ -140,14 +152,14 @@ pub fn scriptable_dims(sensor: &dyn Sensor, x: &[Interval]) -> Vec<usize> {
     if sensor.is_exact() {
         return Vec::new();
     }
-    match sensor.error_set(0.0, x) {
-        Ok(e) => e
+    match sensor.as_set().map(|s| s.error_set(0.0, x)) {
+        Some(Ok(e)) => e
             .iter()
             .enumerate()
             .filter(|(_, iv)| iv.width() > 0.0 && iv.width().is_finite())
             .map(|(d, _)| d)
             .collect(),
-        Err(_) => Vec::new(),
+        Some(Err(_)) | None => Vec::new(),
     }
 }
 
