@@ -51,4 +51,6 @@ pub use crate::reach::{
 pub use crate::report::{Detail, Report};
 pub use crate::run::{Analysis, Driver, Progress, Termination};
 pub use crate::scenario::{Loaded, Params, Registry, Request};
-pub use crate::sensors::{ErrorScript, Ideal, NoisyBox, Scripted, Sensor, SensorError, SensorRun};
+pub use crate::sensors::{
+    ErrorScript, Ideal, NoisyBox, Scripted, Sensor, SensorError, SensorRun, SetSensor,
+};
