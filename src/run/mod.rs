@@ -1,6 +1,6 @@
 //! The front door of the analyses: [`run`] takes a scenario, one typed
 //! [`Analysis`] and a [`Driver`] (progress, time limit, cancellation,
-//! provenance) and returns the [`Report`], the one result type of every
+//! provenance) and returns the [`Report`](crate::report::Report), the one result type of every
 //! analysis, with how it ended ([`Termination`]).
 //!
 //! ```
