@@ -23,18 +23,7 @@ pub(super) fn darepc_options(
     if !given {
         return Ok(d);
     }
-    let p = perception.ok_or_else(|| {
-        bad(
-            "darepc",
-            "DaRePC needs an agent with an 'observer' and an 'environment'",
-        )
-    })?;
-    if p.setup.is_none() {
-        return Err(bad(
-            "darepc",
-            "DaRePC learns contracts: add 'contract' settings",
-        ));
-    }
+    let p = darepc_perception(perception)?;
     d.validate().map_err(super::perception::contract_err)?;
     at_most(
         "darepc.max_refinements",
@@ -91,6 +80,23 @@ pub(super) fn darepc_options(
         }
     }
     Ok(d)
+}
+
+/// The perception DaRePC refines: an observer with an environment and contract settings.
+pub(super) fn darepc_perception(p: Option<&Perception>) -> Result<&Perception, ScenarioError> {
+    let p = p.ok_or_else(|| {
+        bad(
+            "darepc",
+            "DaRePC needs an agent with an 'observer' and an 'environment'",
+        )
+    })?;
+    if p.setup.is_none() {
+        return Err(bad(
+            "darepc",
+            "DaRePC learns contracts: add 'contract' settings",
+        ));
+    }
+    Ok(p)
 }
 
 pub(super) fn verify_options(v: &VerifyFile) -> Result<VerifyOptions, ScenarioError> {

@@ -168,18 +168,7 @@ impl Loaded {
         else {
             unreachable!("a darepc request")
         };
-        let p = self.perception.clone().ok_or_else(|| {
-            bad(
-                "darepc",
-                "DaRePC needs an agent with an 'observer' and an 'environment'",
-            )
-        })?;
-        if p.setup.is_none() {
-            return Err(bad(
-                "darepc",
-                "DaRePC learns contracts: add 'contract' settings",
-            ));
-        }
+        let p = super::options::darepc_perception(self.perception.as_ref())?.clone();
         let mut opts = self.darepc.clone();
         if let Some(n) = *samples {
             if n == 0 {
