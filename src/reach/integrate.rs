@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::stages::{kernels, Kernels};
 use crate::agents::{Agent, Dynamics, Flow};
 use crate::setting::SettingError;
 
@@ -75,6 +76,21 @@ pub struct Stepper<'a> {
     /// The last `advance` was an RK45 step that succeeded: `k[0]` holds the
     /// derivative at its end (first-same-as-last).
     fsal: bool,
+    /// The stage loops for this state dimension.
+    kernels: Kernels,
+    /// Where the last RK45 step ended, with `k[0]` the derivative there.
+    end: Option<StepEnd>,
+    /// A spare [`StepEnd`], so recording one allocates nothing.
+    end_buf: Option<StepEnd>,
+}
+
+/// The point an RK45 step ended at: mode, time, state and input.
+#[derive(Default)]
+struct StepEnd {
+    mode: usize,
+    t: f64,
+    x: Vec<f64>,
+    u: Vec<f64>,
 }
 
 const C: [f64; 6] = [0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
@@ -127,6 +143,9 @@ impl<'a> Stepper<'a> {
             next: vec![0.0; n],
             h_last: f64::INFINITY,
             fsal: false,
+            kernels: kernels(n),
+            end: None,
+            end_buf: None,
         }
     }
 
@@ -186,7 +205,7 @@ impl<'a> Stepper<'a> {
         }
     }
 
-    #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+    #[allow(clippy::too_many_arguments)]
     fn rk45(
         &mut self,
         a: &dyn Flow,
@@ -198,12 +217,22 @@ impl<'a> Stepper<'a> {
         rtol: f64,
         atol: f64,
     ) {
-        let n = x.len();
         let t_end = t0 + dt;
         let mut t = t0;
         let mut h = self.h_last.min(dt);
         let h_min = 1e-13 * (t_end.abs() + dt);
-        a.derivative(mode, t, x, u, &mut self.k[0]);
+        // First-same-as-last across calls: the previous step ended where
+        // this one starts, in the same mode, under the same input.
+        let resume = self.end.as_ref().is_some_and(|e| {
+            e.mode == mode
+                && (e.t - t0).abs() <= 1e-9 * dt
+                && e.x.as_slice() == &*x
+                && e.u.as_slice() == u
+        });
+        if !resume {
+            a.derivative(mode, t, x, u, &mut self.k[0]);
+        }
+        self.end_buf = self.end.take();
         let mut steps = 0usize;
         while t < t_end {
             steps += 1;
@@ -216,34 +245,26 @@ impl<'a> Stepper<'a> {
                 h = t_end - t;
             }
             for s in 0..6 {
-                for i in 0..n {
-                    let mut acc = x[i];
-                    for (j, aij) in A[s].iter().enumerate() {
-                        acc += h * aij * self.k[j][i];
-                    }
-                    self.tmp[i] = acc;
-                }
+                let (done, rest) = self.k.split_at_mut(s + 1);
+                (self.kernels.combine)(x, done, A[s], h, &mut self.tmp);
                 if s == 5 {
                     self.next.copy_from_slice(&self.tmp);
                 }
-                let (_, tail) = self.k.split_at_mut(s + 1);
-                a.derivative(mode, t + C[s] * h, &self.tmp, u, &mut tail[0]);
+                a.derivative(mode, t + C[s] * h, &self.tmp, u, &mut rest[0]);
             }
             // Error norm: max over components, scaled by the tolerances.
+            (self.kernels.weigh)(&self.k, &E, &mut self.tmp);
             let mut err: f64 = 0.0;
-            for i in 0..n {
-                let mut e = 0.0;
-                for (j, ej) in E.iter().enumerate() {
-                    e += ej * self.k[j][i];
-                }
-                let sc = atol + rtol * x[i].abs().max(self.next[i].abs());
-                err = err.max((h * e).abs() / sc);
+            for ((ei, xi), ni) in self.tmp.iter().zip(x.iter()).zip(&self.next) {
+                let sc = atol + rtol * xi.abs().max(ni.abs());
+                err = err.max((h * ei).abs() / sc);
             }
             if !err.is_finite() {
                 h *= 0.25;
                 continue;
             }
-            let factor = if err == 0.0 {
+            // 0.9·err^(−1/5) ≥ 5.04 below 1.8e-4: the clamp's upper end, without the power.
+            let factor = if err < 1.8e-4 {
                 5.0
             } else {
                 (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
@@ -260,6 +281,14 @@ impl<'a> Stepper<'a> {
             }
             h *= factor;
         }
+        let mut end = self.end_buf.take().unwrap_or_default();
+        end.mode = mode;
+        end.t = t_end;
+        end.x.clear();
+        end.x.extend_from_slice(x);
+        end.u.clear();
+        end.u.extend_from_slice(u);
+        self.end = Some(end);
     }
 }
 

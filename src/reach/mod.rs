@@ -11,6 +11,7 @@ mod method;
 mod methods;
 pub mod requirement;
 pub mod sound;
+mod stages;
 pub mod sweep;
 mod tube;
 

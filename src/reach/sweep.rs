@@ -25,6 +25,24 @@ pub fn hermite_excursion(a: f64, b: f64, fa: f64, fb: f64, h: f64) -> (f64, f64)
     let qa = 6.0 * (a - b) + 3.0 * h * (fa + fb);
     let qb = 6.0 * (b - a) - h * (4.0 * fa + 2.0 * fb);
     let qc = h * fa;
+    // p' keeps one strict sign at both ends and its parabola's vertex lies
+    // outside (0, 1) or on that side of zero: p is monotone, no excursion.
+    let qe = h * fb;
+    if (qc > 0.0 && qe > 0.0) || (qc < 0.0 && qe < 0.0) {
+        let two_a = 2.0 * qa;
+        let vertex_inside = if two_a > 0.0 {
+            -qb > 0.0 && -qb < two_a
+        } else {
+            -qb < 0.0 && -qb > two_a
+        };
+        if !vertex_inside {
+            return (0.0, 0.0);
+        }
+        let at_vertex = qc - qb * qb / (2.0 * two_a);
+        if at_vertex.signum() == qc.signum() && at_vertex != 0.0 {
+            return (0.0, 0.0);
+        }
+    }
     let p = |s: f64| {
         let s2 = s * s;
         let s3 = s2 * s;
@@ -168,6 +186,46 @@ mod tests {
         let (up, down) = hermite_excursion(a, b, 1.5f64.cos(), 1.6f64.cos(), 0.1);
         assert!((b + up - 1.0).abs() < 1e-6, "peak {}", b + up);
         assert_eq!(down, 0.0);
+    }
+
+    #[test]
+    fn excursions_match_a_dense_scan_of_the_interpolant() {
+        // Random ends and slopes, including same-sign slopes whose
+        // derivative dips through zero twice inside the step.
+        let mut rng = crate::geom::rng_for(3, 0);
+        use rand::Rng as _;
+        let mut interior = 0;
+        for _ in 0..20_000 {
+            let mut v = || rng.random_range(-2.0f64..2.0);
+            let (a, b, fa, fb, h) = (v(), v(), v(), v(), 0.5 + v().abs());
+            let p = |s: f64| {
+                let (s2, s3) = (s * s, s * s * s);
+                (2.0 * s3 - 3.0 * s2 + 1.0) * a
+                    + (s3 - 2.0 * s2 + s) * h * fa
+                    + (-2.0 * s3 + 3.0 * s2) * b
+                    + (s3 - s2) * h * fb
+            };
+            let (mut hi, mut lo) = (a.max(b), a.min(b));
+            for i in 1..2000 {
+                let y = p(i as f64 / 2000.0);
+                hi = hi.max(y);
+                lo = lo.min(y);
+            }
+            let (want_up, want_down) = (hi - a.max(b), a.min(b) - lo);
+            let (up, down) = hermite_excursion(a, b, fa, fb, h);
+            if want_up > 0.0 || want_down > 0.0 {
+                interior += 1;
+            }
+            assert!(
+                up >= want_up - 1e-12 && up <= want_up + 1e-5,
+                "up {up} vs {want_up}"
+            );
+            assert!(
+                down >= want_down - 1e-12 && down <= want_down + 1e-5,
+                "down {down} vs {want_down}"
+            );
+        }
+        assert!(interior > 1000, "{interior} cases with an excursion");
     }
 
     #[test]

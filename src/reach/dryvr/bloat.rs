@@ -177,25 +177,54 @@ impl Samples<'_> {
                     .fold(0.0, f64::max)
                     + DIST_EPS;
                 let inv = 1.0 / cheb;
-                for k in 1..steps {
-                    let (ra, rb) = (self.row(a, k), self.row(b, k));
-                    for (j, (xa, xb)) in ra.iter().zip(rb).enumerate() {
-                        let v = (xa - xb).abs() * inv;
-                        let d = &mut df[k * n_out + j];
-                        if v > *d {
-                            *d = v;
-                        }
-                        if let (true, Some(pl)) = (both_plain, plain.as_mut()) {
-                            let d = &mut pl[k * n_out + j];
-                            if v > *d {
-                                *d = v;
-                            }
-                        }
-                    }
-                }
+                let pl = if both_plain {
+                    plain.as_deref_mut()
+                } else {
+                    None
+                };
+                self.raise_by_pair(a, b, inv, &mut df, pl);
             }
         }
         (df, plain)
+    }
+
+    /// Raise `df` (and `plain`, if given) to `|x_a − x_b| · inv` at every
+    /// instant after the first, one dimension at a time.
+    fn raise_by_pair(
+        &self,
+        a: usize,
+        b: usize,
+        inv: f64,
+        df: &mut [f64],
+        plain: Option<&mut [f64]>,
+    ) {
+        let (n, n_out) = (self.n, self.n_out);
+        let raise = |d: &mut [f64], ra: &[f64], rb: &[f64]| {
+            for ((d, xa), xb) in d.iter_mut().zip(ra).zip(rb) {
+                let v = (xa - xb).abs() * inv;
+                *d = if v > *d { v } else { *d };
+            }
+        };
+        let (ta, tb) = (&self.traces[a], &self.traces[b]);
+        let rows = self.steps * n_out;
+        if n == n_out {
+            // Rows are contiguous: one pass over the flat traces.
+            raise(&mut df[n..rows], &ta[n..rows], &tb[n..rows]);
+            if let Some(pl) = plain {
+                raise(&mut pl[n..rows], &ta[n..rows], &tb[n..rows]);
+            }
+            return;
+        }
+        for k in 1..self.steps {
+            let (ra, rb) = (self.row(a, k), self.row(b, k));
+            raise(&mut df[k * n_out..(k + 1) * n_out], ra, rb);
+        }
+        if let Some(pl) = plain {
+            for k in 1..self.steps {
+                let (ra, rb) = (self.row(a, k), self.row(b, k));
+                raise(&mut pl[k * n_out..(k + 1) * n_out], ra, rb);
+            }
+        }
     }
 
     /// Half the spread of each pair `(p, m)` of traces, summed (flat, `steps × n_out`).
