@@ -233,23 +233,30 @@ pub fn trace_records(runs: &[Run]) -> Vec<TraceRecord> {
     into_trace_records(runs.to_vec())
 }
 
-/// As [`trace_records`], moving the runs' points instead of copying them
-/// (a fine-grid run is most of a report's memory).
+/// As [`trace_records`], taking the runs.
 pub(crate) fn into_trace_records(runs: Vec<Run>) -> Vec<TraceRecord> {
-    runs.into_iter()
-        .enumerate()
-        .flat_map(|(i, r)| {
-            let satisfied = r.satisfied;
-            r.traces.into_iter().map(move |t| TraceRecord {
+    thinned_trace_records(runs, None)
+}
+
+/// As [`into_trace_records`], each trace thinned to about `cap` rows as
+/// [`Report::compact`] does, before its rows become a record's (a row
+/// vector each): a fine-grid run's rows then never all exist in that form.
+pub(crate) fn thinned_trace_records(runs: Vec<Run>, cap: Option<usize>) -> Vec<TraceRecord> {
+    let mut out = Vec::new();
+    for (i, r) in runs.into_iter().enumerate() {
+        for mut t in r.traces {
+            let thinned_from = thin::thin_trace(&mut t, cap);
+            out.push(TraceRecord {
                 run: i,
+                points: t.rows().map(<[f64]>::to_vec).collect(),
+                modes: t.modes().map(String::from).collect(),
                 agent: t.agent,
-                satisfied,
-                points: t.points,
-                modes: t.modes,
-                thinned_from: None,
-            })
-        })
-        .collect()
+                satisfied: r.satisfied,
+                thinned_from,
+            });
+        }
+    }
+    out
 }
 
 impl Report {
@@ -307,11 +314,19 @@ impl Report {
     /// The report of a `verify` run, with `display` runs to draw beside the
     /// tubes, at full detail (see [`Report::compact`]).
     pub fn from_verify(scn: &Scenario, res: VerifyResult, display: &[Run]) -> Report {
-        Report::from_verify_runs(scn, res, display.to_vec())
+        Report::from_verify_runs(scn, res, display.to_vec(), Detail::FULL)
     }
 
-    /// As [`Report::from_verify`], taking the display runs (not copied).
-    pub(crate) fn from_verify_runs(scn: &Scenario, res: VerifyResult, display: Vec<Run>) -> Report {
+    /// As [`Report::from_verify`], taking the display runs (not copied),
+    /// with the traces and tubes already bounded to `detail` (see
+    /// [`Report::compact`]): a fine grid's rows and boxes are then never
+    /// all held twice.
+    pub(crate) fn from_verify_runs(
+        scn: &Scenario,
+        res: VerifyResult,
+        display: Vec<Run>,
+        detail: Detail,
+    ) -> Report {
         let mut r = Report::base(scn, "verify", res.verdict, res.guarantee);
         r.termination = res.stats.stopped.into();
         r.summary = Summary {
@@ -326,8 +341,16 @@ impl Report {
         if let Some(c) = &res.counterexample {
             runs.push(c.run.clone());
         }
-        r.traces = into_trace_records(runs);
-        r.partitions = res.partitions.iter().map(PartitionRecord::from).collect();
+        r.traces = thinned_trace_records(runs, detail.trace_points);
+        r.partitions = (res.partitions.iter())
+            .map(|p| {
+                let mut rec = PartitionRecord::from(p);
+                if let Some(max) = detail.tube_boxes {
+                    rec.merge_tubes(max);
+                }
+                rec
+            })
+            .collect();
         r.counterexample = res.counterexample;
         r.verify_stats = Some(res.stats);
         r
@@ -377,7 +400,7 @@ impl Report {
 /// Bound a run's traces for a file, as [`Report::compact`] does.
 pub fn compact_run(run: &mut Run, detail: Detail) {
     for t in &mut run.traces {
-        thin::thin(&mut t.points, &mut t.modes, detail.trace_points);
+        thin::thin_trace(t, detail.trace_points);
     }
 }
 
@@ -439,7 +462,7 @@ impl Report {
         let mut total = 0;
         for run in runs {
             for tr in &run.traces {
-                for (p, mode) in tr.points.iter().zip(&tr.modes) {
+                for (p, mode) in tr.iter() {
                     let Some((&t, x)) = p.split_first() else {
                         continue;
                     };
@@ -447,7 +470,7 @@ impl Report {
                     let hit = nodes.iter().any(|n| {
                         n.agents.iter().any(|na| {
                             na.agent == tr.agent
-                                && na.mode == *mode
+                                && na.mode == mode
                                 && na.boxes.contains(t - n.lag - t_tol, t + t_tol, x, tol)
                         })
                     });

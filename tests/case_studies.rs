@@ -222,10 +222,10 @@ fn the_drone_switches_within_its_entry_distance_of_each_gate() {
     let mut worst: f64 = 0.0;
     for run in &res.runs {
         let tr = &run.traces[0];
-        for w in 0..tr.points.len() - 1 {
-            if tr.modes[w] != tr.modes[w + 1] && tr.points[w][0] == tr.points[w + 1][0] {
-                let k: usize = tr.modes[w].trim_start_matches("gate").parse().unwrap();
-                let (g, p) = (&gates[k - 1], &tr.points[w + 1]);
+        for w in 0..tr.len() - 1 {
+            if tr.mode(w) != tr.mode(w + 1) && tr.row(w)[0] == tr.row(w + 1)[0] {
+                let k: usize = tr.mode(w).trim_start_matches("gate").parse().unwrap();
+                let (g, p) = (&gates[k - 1], tr.row(w + 1));
                 let past = (p[1] - g.centre[0]) * g.normal[0]
                     + (p[5] - g.centre[1]) * g.normal[1]
                     + (p[9] - g.centre[2]) * g.normal[2];

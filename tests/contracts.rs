@@ -338,7 +338,7 @@ fn autoland_verified_with_a_learned_contract() {
         let x0 = vec![s.agents()[0].init.sample_uniform(&mut rng)];
         let run = simulate_run(&s, &x0, mix(78, i));
         // Conformance along the run, at every control instant (period 0.1 s = dt).
-        for pt in &run.traces[0].points {
+        for pt in run.traces[0].rows() {
             let x = &pt[1..];
             let mut y = vec![0.0; contract.dims.len()];
             p.observer.estimate(x, &e, &mut y).unwrap();
@@ -440,7 +440,7 @@ fn trajectory_data_come_from_closed_loop_runs() {
     let states: Vec<&[f64]> = runs
         .runs
         .iter()
-        .flat_map(|r| r.traces[0].points.iter().map(|q| &q[1..]))
+        .flat_map(|r| r.traces[0].rows().map(|q| &q[1..]))
         .collect();
     for i in 0..data.len() {
         assert!(

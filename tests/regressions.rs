@@ -225,7 +225,7 @@ fn simultaneous_switches_follow_the_simulation_order() {
         },
     )
     .runs[0];
-    let last = |i: usize| *run.traces[i].points.last().unwrap().last().unwrap();
+    let last = |i: usize| *run.traces[i].last().unwrap().last().unwrap();
     // In scenario order: a takes b's 2, then b takes a's new 2.
     assert_eq!((last(0), last(1)), (2.0, 2.0));
 }

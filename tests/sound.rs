@@ -129,7 +129,7 @@ fn fine_runs_inside(res: &VerifyResult, file: &str, starts: &[Vec<f64>], factor:
     let mut points = 0;
     for x0 in starts {
         let run = versa::hybrid::simulate_run(&fine, std::slice::from_ref(x0), 0);
-        for row in &run.traces[0].points {
+        for row in run.traces[0].rows() {
             assert!(
                 inside_at(res, row[0], &row[1..], dt),
                 "from {x0:?}: {:?} at t = {} is outside",
@@ -533,7 +533,7 @@ fn the_saturated_aircraft_is_proved_through_its_saturation() {
     // The runs do saturate: the heading turns at the limit π/18 rad/s.
     let turned = runs.iter().any(|r| {
         // Rows are [t, x, y, z, psi, theta, v].
-        let psi = |k: usize| r.traces[0].points[k][4];
+        let psi = |k: usize| r.traces[0].row(k)[4];
         (psi(3) - psi(2) - std::f64::consts::PI / 18.0 * 0.1).abs() < 1e-9
     });
     assert!(turned, "no run saturates");

@@ -147,7 +147,7 @@ fn bounds_hold_every_simulated_state_of_a_time_abstract_tree() {
     for (j, state) in names.iter().enumerate() {
         let bounds = res.bounds(&format!("{id}.{state}")).unwrap();
         for run in &sims.runs {
-            for row in &run.traces[0].points {
+            for row in run.traces[0].rows() {
                 let (t, v) = (row[0], row[1 + j]);
                 let tol = 1e-9 * (1.0 + v.abs());
                 let held = bounds

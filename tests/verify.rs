@@ -63,7 +63,7 @@ fn vanderpol_unsafe_has_a_reproducible_counterexample() {
     let again = simulate_run(&scn, &cex.run.init, cex.run.seed);
     assert_eq!(again, cex.run);
     let t = cex.run.violation_time.unwrap();
-    let p = cex.run.traces[0].points.iter().find(|p| p[0] == t).unwrap();
+    let p = cex.run.traces[0].rows().find(|p| p[0] == t).unwrap();
     assert!(p[2] >= 2.5, "{p:?}");
 }
 
@@ -93,7 +93,7 @@ fn refinement_proves_what_the_root_tube_cannot() {
     let sim_max = sims
         .runs
         .iter()
-        .flat_map(|r| r.traces[0].points.iter().map(|p| p[2]))
+        .flat_map(|r| r.traces[0].rows().map(|p| p[2]))
         .fold(f64::MIN, f64::max);
     assert!(sim_max < tube_max);
     let bound = sim_max + 0.5 * (tube_max - sim_max) * 0.2;

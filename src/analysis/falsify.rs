@@ -294,7 +294,7 @@ impl Space {
 /// .unwrap();
 /// let res = falsify(&loaded.scenario, &FalsifyOptions::default()).unwrap();
 /// let c = res.counterexample.expect("a violating run");
-/// assert!(c.run.traces[0].points[0][1] >= 1.05);
+/// assert!(c.run.traces[0].row(0)[1] >= 1.05);
 /// ```
 ///
 /// # Errors

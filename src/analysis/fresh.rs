@@ -178,12 +178,12 @@ pub fn validate_fresh(
 /// The first point of `run` outside every tube of `trees` (agent id, time, mode).
 pub fn first_escape(trees: &[&ReachTree], run: &Run, dt: f64) -> Option<(String, f64, String)> {
     for (a, tr) in run.traces.iter().enumerate() {
-        for (p, mode) in tr.points.iter().zip(&tr.modes) {
+        for (p, mode) in tr.iter() {
             let g = GridPoint::new(p, dt);
             let inside = g.x().iter().all(|v| v.is_finite())
                 && trees.iter().any(|t| g.in_tree(t, a, mode, dt));
             if !inside {
-                return Some((tr.agent.clone(), p[0], mode.clone()));
+                return Some((tr.agent.clone(), p[0], mode.to_string()));
             }
         }
     }

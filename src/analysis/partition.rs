@@ -134,7 +134,7 @@ pub fn points_in_tubes(partitions: &[Partition], runs: &[Run], dt: f64) -> (usiz
     let mut total = 0;
     for run in runs {
         for (a, tr) in run.traces.iter().enumerate() {
-            for (p, mode) in tr.points.iter().zip(&tr.modes) {
+            for (p, mode) in tr.iter() {
                 let g = GridPoint::new(p, dt);
                 let hit = partitions
                     .iter()

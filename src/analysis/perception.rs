@@ -226,7 +226,7 @@ impl Perception {
         );
         res.runs
             .iter()
-            .flat_map(|r| r.traces[self.agent].points.iter().map(|p| p[1..].to_vec()))
+            .flat_map(|r| r.traces[self.agent].rows().map(|p| p[1..].to_vec()))
             .filter(|x| x.iter().all(|v| v.is_finite()))
             .collect()
     }

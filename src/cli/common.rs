@@ -73,11 +73,13 @@ pub(super) fn load(path: &Path, registry: &Registry) -> Result<Loaded> {
 }
 
 /// The driver of `common`'s analysis: progress on `bars`, its time limit,
-/// the scenario file as provenance.
+/// the scenario file as provenance, the result file's detail.
 pub(super) fn driver<'a>(common: &Common, bars: &'a progress::Bars) -> Driver<'a> {
     let path = &common.scenario;
     let text = std::fs::read(path).unwrap_or_default();
-    let driver = Driver::new(bars).source(path.display().to_string(), text);
+    let driver = Driver::new(bars)
+        .source(path.display().to_string(), text)
+        .detail(common.detail());
     match common.time_limit {
         Some(s) => driver.time_limit(Duration::from_secs_f64(s)),
         None => driver,

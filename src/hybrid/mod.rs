@@ -9,6 +9,7 @@ mod node;
 mod scan;
 mod scenario;
 mod simulate;
+mod trace;
 mod tree;
 
 pub use builder::ScenarioBuilder;

@@ -3,21 +3,10 @@
 use serde::{Deserialize, Serialize};
 
 use super::scenario::Scenario;
+pub use super::trace::Trace;
 use crate::geom::{rng_for, Rng};
 use crate::reach::Stepper;
 use crate::sensors::SensorRun;
-
-/// One agent's trajectory. At a mode switch the instant appears twice: the
-/// state before the jump (old mode) and after it (new mode).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Trace {
-    /// Agent id.
-    pub agent: String,
-    /// `[t, x1, ..., xn]` rows.
-    pub points: Vec<Vec<f64>>,
-    /// Mode name at each point.
-    pub modes: Vec<String>,
-}
 
 /// A switch at which a transition's entry condition was false although its
 /// guard was false one step before: the condition the reach tree narrows
@@ -165,6 +154,8 @@ fn advance(scn: &Scenario, runs: &mut [AgentRun], k: usize) {
 struct Recorder<'a> {
     scn: &'a Scenario,
     slots: Vec<f64>,
+    /// One row's scratch space.
+    row: Vec<f64>,
     traces: Vec<Trace>,
     out: Run,
 }
@@ -174,15 +165,18 @@ impl<'a> Recorder<'a> {
         let traces = scn
             .agents
             .iter()
-            .map(|s| Trace {
-                agent: s.id.clone(),
-                points: Vec::with_capacity(scn.steps() + 1),
-                modes: Vec::with_capacity(scn.steps() + 1),
+            .map(|s| {
+                Trace::with_capacity(
+                    s.id.clone(),
+                    s.agent.state_names().len() + 1,
+                    scn.steps() + 1,
+                )
             })
             .collect();
         Recorder {
             scn,
             slots: vec![0.0; scn.layout().len()],
+            row: vec![0.0; scn.layout().len() + 1],
             traces,
             out: Run {
                 seed,
@@ -205,13 +199,10 @@ impl<'a> Recorder<'a> {
         for (a, r) in runs.iter().enumerate() {
             let off = lay.offset(a);
             self.slots[off..off + r.x.len()].copy_from_slice(&r.x);
-            let mut p = Vec::with_capacity(r.x.len() + 1);
-            p.push(t);
-            p.extend_from_slice(&r.x);
-            self.traces[a].points.push(p);
-            self.traces[a]
-                .modes
-                .push(scn.agents[a].agent.mode_names()[r.mode].clone());
+            self.row[0] = t;
+            self.row[1..=r.x.len()].copy_from_slice(&r.x);
+            let name = &scn.agents[a].agent.mode_names()[r.mode];
+            self.traces[a].push(&self.row[..=r.x.len()], name);
         }
         let req = scn.bound_requirement();
         if !req.is_empty() {
@@ -353,7 +344,7 @@ mod tests {
         assert_eq!(frozen.starts.load(Ordering::SeqCst), 1);
         // One observation per 0.05 s control period until the run ends or diverges.
         let n = frozen.observations.load(Ordering::SeqCst);
-        let end = run.traces[0].points.last().unwrap()[0];
+        let end = run.traces[0].last().unwrap()[0];
         assert!(
             (n as f64 - end / 0.05).abs() <= 2.0,
             "{n} observations over {end} s"

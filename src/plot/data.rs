@@ -68,9 +68,18 @@ fn row_value(var: Var, row: &[f64]) -> f64 {
 
 /// Pair rows by index into curve pieces (at most [`MAX_TRACE_POINTS`]
 /// points in all, by min/max decimation).
-fn pair_rows(x: Var, y: Var, xs: &[Vec<f64>], ys: &[Vec<f64>]) -> Segments {
+/// A record's rows as slices.
+fn rows(points: &[Vec<f64>]) -> impl Iterator<Item = &[f64]> {
+    points.iter().map(Vec::as_slice)
+}
+
+fn pair_rows<'r>(
+    x: Var,
+    y: Var,
+    xs: impl Iterator<Item = &'r [f64]>,
+    ys: impl Iterator<Item = &'r [f64]>,
+) -> Segments {
     let pairs: Vec<(f64, f64)> = xs
-        .iter()
         .zip(ys)
         .map(|(rx, ry)| (row_value(x, rx), row_value(y, ry)))
         .collect();
@@ -273,7 +282,7 @@ impl Scene {
         let cex = report.counterexample.as_ref().map(|c| &c.run.traces);
         let cex_of = |id: &String| cex.and_then(|ts| ts.iter().find(|t| &t.agent == id));
         if let (Some(tx), Some(ty)) = (cex_of(idx), cex_of(idy)) {
-            self.counterexample = pair_rows(x, y, &tx.points, &ty.points);
+            self.counterexample = pair_rows(x, y, tx.rows(), ty.rows());
         }
         let mut runs: BTreeMap<usize, Vec<&crate::report::TraceRecord>> = BTreeMap::new();
         for r in &report.traces {
@@ -286,11 +295,13 @@ impl Scene {
                 continue;
             };
             // The counterexample is drawn on its own.
-            if cex_of(idy).is_some_and(|c| c.points == ry.points) {
+            if cex_of(idy).is_some_and(|c| {
+                c.len() == ry.points.len() && c.rows().zip(&ry.points).all(|(a, b)| a == &b[..])
+            }) {
                 continue;
             }
             let violating = recs.iter().any(|r| !r.satisfied);
-            let segs = pair_rows(x, y, &rx.points, &ry.points);
+            let segs = pair_rows(x, y, rows(&rx.points), rows(&ry.points));
             if !segs.is_empty() {
                 lines.push((violating, *run, segs));
             }

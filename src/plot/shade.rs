@@ -250,8 +250,13 @@ pub(crate) fn slot_hulls(report: &Report) -> Vec<Interval> {
     let rows = report
         .traces
         .iter()
-        .map(|r| (&r.agent, &r.points))
-        .chain(cex.map(|t| (&t.agent, &t.points)));
+        .map(|r| {
+            (
+                &r.agent,
+                r.points.iter().map(Vec::as_slice).collect::<Vec<_>>(),
+            )
+        })
+        .chain(cex.map(|t| (&t.agent, t.rows().collect())));
     for (id, points) in rows {
         let Some(a) = agent(id) else { continue };
         let (off, dim) = (lay.offset(a), report.agents[a].state_names.len());

@@ -41,13 +41,11 @@
 //!   set semantics ([`Sensor::as_set`] is `None`) is an error,
 //!   [`SensorError::NoSetSemantics`].
 
-use rayon::prelude::*;
-
 use super::adversary;
 use super::dryvr::{self, DryvrOptions};
 use super::fit::{fit, Fit};
 use super::integrate::{Integrator, Stepper};
-use super::sweep::Sweep;
+use super::sweep::{self, Sweep};
 use super::tube::Tube;
 use super::ReachError;
 use crate::agents::Agent;
@@ -247,15 +245,10 @@ impl ModeReacher<'_> {
         let n = init.dim();
         let mut rng = rng_for(seed, 0);
         let plan = dryvr::sample_plan(init, self.opts, &mut rng);
-        let (traces, sweeps): (Vec<Vec<f64>>, Vec<Vec<f64>>) = plan
-            .points
-            .par_iter()
-            .enumerate()
-            .map(|(i, p)| {
-                let mut r = rng_for(seed, 1 + i as u64);
-                self.simulate_swept(mode, p, k0, k_end, &mut r, true)
-            })
-            .unzip();
+        let (traces, sweeps) = sweep::simulate_all(&plan.points, |i, p| {
+            let mut r = rng_for(seed, 1 + i as u64);
+            self.simulate_swept(mode, p, k0, k_end, &mut r, true)
+        });
         let (tube, diverged_at, _) =
             fit(&traces, &sweeps, &plan, init, n, k0, self.lp.dt, self.opts);
         Ok(ModeReach {
@@ -358,11 +351,9 @@ impl ModeReacher<'_> {
                 adversary::add_designed(&mut plan, x_box, &e_boxes[..m], self.opts, &mut rng);
             }
             acc.simulations += plan.points.len();
-            let (traces, sweeps): (Vec<Vec<f64>>, Vec<Vec<f64>>) = plan
-                .points
-                .par_iter()
-                .map(|p| self.simulate_errors(set, mode, &p[..n], &p[n..], ka, seg_end, k0, true))
-                .unzip();
+            let (traces, sweeps) = sweep::simulate_all(&plan.points, |_, p| {
+                self.simulate_errors(set, mode, &p[..n], &p[n..], ka, seg_end, k0, true)
+            });
             let fit_out = fit(&traces, &sweeps, &plan, &aug, n, ka, self.lp.dt, self.opts);
             let seg = &fit_out.0;
             // One period needs no check; a diverged segment ends the tube.

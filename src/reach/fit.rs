@@ -14,28 +14,15 @@ pub(super) type Fit = (Tube, Option<usize>, Option<Corners>);
 pub(super) type Corners = (Vec<f64>, Vec<f64>);
 
 /// Widen each of the first `steps` boxes (flat, `n` per box) by the largest
-/// sampled excursion between its instants, times [`EXCURSION_FACTOR`].
-fn widen_by_excursions(
-    lo: &mut [f64],
-    hi: &mut [f64],
-    sweeps: &[Vec<f64>],
-    n: usize,
-    steps: usize,
-) {
-    let mut up = vec![0.0f64; steps * n];
-    let mut down = vec![0.0f64; steps * n];
-    for sw in sweeps {
-        for k in 0..steps.min(sw.len() / (2 * n)) {
-            let row = &sw[2 * n * k..2 * n * (k + 1)];
-            for j in 0..n {
-                up[k * n + j] = up[k * n + j].max(row[j]);
-                down[k * n + j] = down[k * n + j].max(row[n + j]);
-            }
+/// sampled excursion between its instants (`most`: `2n` per step, `n` upward
+/// then `n` downward, the maximum over the samples), times [`EXCURSION_FACTOR`].
+fn widen_by_excursions(lo: &mut [f64], hi: &mut [f64], most: &[f64], n: usize, steps: usize) {
+    for k in 0..steps.min(most.len() / (2 * n)) {
+        let row = &most[2 * n * k..2 * n * (k + 1)];
+        for j in 0..n {
+            hi[k * n + j] += EXCURSION_FACTOR * row[j];
+            lo[k * n + j] -= EXCURSION_FACTOR * row[n + j];
         }
-    }
-    for i in 0..steps * n {
-        hi[i] += EXCURSION_FACTOR * up[i];
-        lo[i] -= EXCURSION_FACTOR * down[i];
     }
 }
 
@@ -46,7 +33,7 @@ fn widen_by_excursions(
 #[allow(clippy::too_many_arguments)]
 pub(super) fn fit(
     traces: &[Vec<f64>],
-    sweeps: &[Vec<f64>],
+    most: &[f64],
     plan: &SamplePlan,
     init: &BoxN,
     n: usize,
@@ -91,7 +78,7 @@ pub(super) fn fit(
         opts,
     );
     let (mut lo, mut hi) = dryvr::boxes(used, &df, n, n);
-    widen_by_excursions(&mut lo, &mut hi, sweeps, n, finite_steps - 1);
+    widen_by_excursions(&mut lo, &mut hi, most, n, finite_steps - 1);
     for k in 0..finite_steps - 1 {
         let a = k * n;
         tube.push(&lo[a..a + n], &hi[a..a + n]);

@@ -10,6 +10,8 @@
 //! excursion, times [`EXCURSION_FACTOR`]. Discrete-time plants have no state
 //! between instants and no excursion.
 
+use rayon::prelude::*;
+
 use crate::agents::{Agent, Dynamics, Flow};
 
 /// Sampled excursions are widened by this factor (the interpolant's error
@@ -87,6 +89,48 @@ pub fn hermite_excursion(a: f64, b: f64, fa: f64, fb: f64, h: f64) -> (f64, f64)
         (up.max(0.0), down.max(0.0))
     } else {
         (0.0, 0.0)
+    }
+}
+
+/// Run `simulate` (index, initial point → trace and excursions) on every
+/// point, on rayon's pool. Returns the traces in the points' order and the
+/// largest excursion of each step and dimension over all of them (the only
+/// use of the excursions), so that one simulation's excursions at a time are
+/// held per thread, not all of them.
+pub fn simulate_all<F>(points: &[Vec<f64>], simulate: F) -> (Vec<Vec<f64>>, Vec<f64>)
+where
+    F: Fn(usize, &[f64]) -> (Vec<f64>, Vec<f64>) + Sync,
+{
+    type Acc = (Vec<(usize, Vec<f64>)>, Vec<f64>);
+    let merge = |(mut ta, mut ma): Acc, (tb, mb): Acc| {
+        ta.extend(tb);
+        max_into(&mut ma, &mb);
+        (ta, ma)
+    };
+    let (mut traces, most) = points
+        .par_iter()
+        .enumerate()
+        .fold(
+            || (Vec::new(), Vec::new()),
+            |(mut ts, mut most): Acc, (i, p)| {
+                let (trace, sw) = simulate(i, p);
+                ts.push((i, trace));
+                max_into(&mut most, &sw);
+                (ts, most)
+            },
+        )
+        .reduce(|| (Vec::new(), Vec::new()), merge);
+    traces.sort_unstable_by_key(|(i, _)| *i);
+    (traces.into_iter().map(|(_, t)| t).collect(), most)
+}
+
+/// `acc = max(acc, v)` element-wise, `acc` extended with zeros to `v`'s length.
+fn max_into(acc: &mut Vec<f64>, v: &[f64]) {
+    if acc.len() < v.len() {
+        acc.resize(v.len(), 0.0);
+    }
+    for (a, b) in acc.iter_mut().zip(v) {
+        *a = a.max(*b);
     }
 }
 

@@ -6,7 +6,7 @@
 use std::collections::{HashMap, HashSet};
 
 use super::{PartitionRecord, Report, TreeRecord};
-use crate::hybrid::{Run, Trace};
+use crate::hybrid::Run;
 
 /// Most characters of the input a message repeats.
 const ECHO: usize = 200;
@@ -306,16 +306,21 @@ type Known<'a> = dyn Fn(String, &str) -> Result<usize, ReportError> + 'a;
 
 /// Check every trace of `run` (at `path`) against the agents it names.
 fn check_run(path: &str, run: &Run, known: &Known) -> Result<(), ReportError> {
-    for (
-        i,
-        Trace {
-            agent,
-            points,
-            modes,
-        },
-    ) in run.traces.iter().enumerate()
-    {
-        check_rows(&format!("{path}.traces[{i}]"), agent, points, modes, known)?;
+    for (i, tr) in run.traces.iter().enumerate() {
+        let path = format!("{path}.traces[{i}]");
+        let n = known(format!("{path}.agent"), &tr.agent)?;
+        // A trace's rows all have its width (and a mode each) by construction.
+        if !tr.is_empty() && tr.width() != n + 1 {
+            return Err(invalid(
+                format!("{path}.points[0]"),
+                format!(
+                    "expected {} values (t and the {n} states of {}), got {}",
+                    n + 1,
+                    tr.agent,
+                    tr.width()
+                ),
+            ));
+        }
     }
     Ok(())
 }

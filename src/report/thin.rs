@@ -3,6 +3,8 @@
 //! rows where each state is smallest and largest (min/max decimation), and
 //! every mode switch (both rows of the doubled instant).
 
+use crate::hybrid::Trace;
+
 /// The rows of a trace to keep, in order: every row when there are at most
 /// `cap`, else at most `max(cap, 8 × width)` rows (`width`: values per row)
 /// chosen as the module documentation says.
@@ -131,6 +133,31 @@ pub(crate) fn thin(
         }
     }
     (points.len() < before).then_some(before)
+}
+
+/// As [`thin`], on a run's trace.
+pub(crate) fn thin_trace(t: &mut Trace, cap: Option<usize>) -> Option<usize> {
+    let before = t.len();
+    if t.rows().any(|r| r.iter().any(|v| !v.is_finite())) {
+        let finite: Vec<usize> = (0..t.len())
+            .filter(|&k| t.row(k).iter().all(|v| v.is_finite()))
+            .collect();
+        t.retain_rows(&finite);
+    }
+    if let Some(cap) = cap {
+        let keep = keep_indices(
+            t.len(),
+            t.width(),
+            |i, j| t.row(i).get(j).copied(),
+            |i| t.mode(i) != t.mode(i - 1),
+            cap,
+            8,
+        );
+        if keep.len() < t.len() {
+            t.retain_rows(&keep);
+        }
+    }
+    (t.len() < before).then_some(before)
 }
 
 /// Keep the rows `i` (and their modes) for which `keep(i)`.

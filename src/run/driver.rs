@@ -5,6 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use crate::analysis::Stopped;
+use crate::report::Detail;
 
 /// Progress of a long analysis, in phases (drawing samples, the refinement,
 /// validation runs). Every method defaults to doing nothing.
@@ -48,6 +49,7 @@ pub struct Driver<'a> {
     limit: Option<Duration>,
     cancel: Option<&'a AtomicBool>,
     source: Option<Source>,
+    detail: Detail,
     started: Instant,
 }
 
@@ -66,6 +68,7 @@ impl<'a> Driver<'a> {
             limit: None,
             cancel: None,
             source: None,
+            detail: Detail::FULL,
             started: Instant::now(),
         }
     }
@@ -91,6 +94,21 @@ impl<'a> Driver<'a> {
             text,
         });
         self
+    }
+
+    /// Bound the report to `detail` while it is built (default
+    /// [`Detail::FULL`]): the same result as [`Report::compact`] afterwards,
+    /// without holding a fine grid's traces and tubes at full detail twice.
+    ///
+    /// [`Report::compact`]: crate::report::Report::compact
+    pub fn detail(mut self, detail: Detail) -> Driver<'a> {
+        self.detail = detail;
+        self
+    }
+
+    /// The detail the report is built at.
+    pub fn report_detail(&self) -> Detail {
+        self.detail
     }
 
     /// Whether the analysis must stop now, and why.

@@ -32,7 +32,7 @@ pub fn run(scn: &Scenario, analysis: &Analysis, driver: &Driver) -> Result<Repor
                     seed: Some(scn.seed),
                 },
             );
-            Report::from_verify_runs(scn, res, display.runs)
+            Report::from_verify_runs(scn, res, display.runs, driver.report_detail())
         }
         Analysis::Falsify(opts) => {
             let res = driver.phase("falsifying", None, |_| falsify_until(scn, opts, &stop))?;

@@ -20,8 +20,7 @@ fn reference_states() -> Vec<(f64, Vec<f64>)> {
     let x0: Vec<Vec<f64>> = l.scenario.init_boxes().iter().map(|b| b.centre()).collect();
     let run = crate::hybrid::simulate_run(&l.scenario, &x0, 0);
     run.traces[0]
-        .points
-        .iter()
+        .rows()
         .enumerate()
         .filter(|(i, _)| i % 5 == 0)
         .map(|(_, p)| (p[0], p[1..].to_vec()))
