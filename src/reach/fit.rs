@@ -52,9 +52,8 @@ pub(super) fn fit(
         .min()
         .unwrap_or(steps);
     let diverged = (finite_steps < steps).then_some(k0 + finite_steps);
-    let mut tube = Tube::empty(k0, dt, n);
     if finite_steps < 2 {
-        return (tube, diverged, None);
+        return (Tube::empty(k0, dt, n), diverged, None);
     }
     let cut: Vec<Vec<f64>>;
     let used: &[Vec<f64>] = if finite_steps < steps {
@@ -79,10 +78,7 @@ pub(super) fn fit(
     );
     let (mut lo, mut hi) = dryvr::boxes(used, &df, n, n);
     widen_by_excursions(&mut lo, &mut hi, most, n, finite_steps - 1);
-    for k in 0..finite_steps - 1 {
-        let a = k * n;
-        tube.push(&lo[a..a + n], &hi[a..a + n]);
-    }
+    let tube = Tube::from_flat(k0, dt, n, lo, hi);
     let end = diverged.is_none().then(|| dryvr::end_box(used, &df, n, n));
     (tube, diverged, end)
 }

@@ -101,27 +101,19 @@ pub fn simulate_all<F>(points: &[Vec<f64>], simulate: F) -> (Vec<Vec<f64>>, Vec<
 where
     F: Fn(usize, &[f64]) -> (Vec<f64>, Vec<f64>) + Sync,
 {
-    type Acc = (Vec<(usize, Vec<f64>)>, Vec<f64>);
-    let merge = |(mut ta, mut ma): Acc, (tb, mb): Acc| {
-        ta.extend(tb);
-        max_into(&mut ma, &mb);
-        (ta, ma)
-    };
-    let (mut traces, most) = points
+    // The maximum is exact and order-free, so merging as runs finish, in
+    // whatever order, gives the same result every time.
+    let most = std::sync::Mutex::new(Vec::new());
+    let traces = points
         .par_iter()
         .enumerate()
-        .fold(
-            || (Vec::new(), Vec::new()),
-            |(mut ts, mut most): Acc, (i, p)| {
-                let (trace, sw) = simulate(i, p);
-                ts.push((i, trace));
-                max_into(&mut most, &sw);
-                (ts, most)
-            },
-        )
-        .reduce(|| (Vec::new(), Vec::new()), merge);
-    traces.sort_unstable_by_key(|(i, _)| *i);
-    (traces.into_iter().map(|(_, t)| t).collect(), most)
+        .map(|(i, p)| {
+            let (trace, sw) = simulate(i, p);
+            max_into(&mut most.lock().unwrap_or_else(|e| e.into_inner()), &sw);
+            trace
+        })
+        .collect();
+    (traces, most.into_inner().unwrap_or_else(|e| e.into_inner()))
 }
 
 /// `acc = max(acc, v)` element-wise, `acc` extended with zeros to `v`'s length.

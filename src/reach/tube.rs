@@ -88,6 +88,12 @@ impl Tube {
         }
     }
 
+    /// The tube of the boxes `lo`/`hi` (flat, `n` values per box), taken as they are.
+    pub(crate) fn from_flat(k0: usize, dt: f64, n: usize, lo: Vec<f64>, hi: Vec<f64>) -> Tube {
+        assert!(lo.len() == hi.len() && lo.len().is_multiple_of(n));
+        Tube { k0, dt, n, lo, hi }
+    }
+
     /// Append a box.
     pub fn push(&mut self, lo: &[f64], hi: &[f64]) {
         debug_assert_eq!(lo.len(), self.n);
