@@ -2,7 +2,9 @@
 //! provenance, everything a plot needs, and nothing that needs a rerun.
 //! The format is documented in `docs/result-format.md`.
 //!
-//! A report is built at full detail ([`Report::from_verify`] and the like);
+//! A report is built at full detail ([`Report::from_verify`] and the like;
+//! `run` with a [`Driver`](crate::run::Driver) told a detail builds a
+//! `verify` report at that detail at once);
 //! [`Report::compact`] bounds it for a file: each tube merged to at most
 //! [`Detail::tube_boxes`] boxes (each stored box encloses the boxes it
 //! replaces, in state and in time), each trace thinned to about
@@ -245,7 +247,7 @@ pub(crate) fn thinned_trace_records(runs: Vec<Run>, cap: Option<usize>) -> Vec<T
     let mut out = Vec::new();
     for (i, r) in runs.into_iter().enumerate() {
         for mut t in r.traces {
-            let thinned_from = thin::thin_trace(&mut t, cap);
+            let thinned_from = cap.and_then(|_| thin::thin_trace(&mut t, cap));
             out.push(TraceRecord {
                 run: i,
                 points: t.rows().map(<[f64]>::to_vec).collect(),
@@ -342,6 +344,7 @@ impl Report {
             runs.push(c.run.clone());
         }
         r.traces = thinned_trace_records(runs, detail.trace_points);
+        r.detail = r.detail.and(detail);
         r.partitions = (res.partitions.iter())
             .map(|p| {
                 let mut rec = PartitionRecord::from(p);

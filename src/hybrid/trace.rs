@@ -121,7 +121,6 @@ impl Trace {
 
 /// A trace as result files hold it: a row per point, a mode per point.
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
 struct TraceFile {
     agent: String,
     points: Vec<Vec<f64>>,
@@ -149,6 +148,12 @@ impl<'de> Deserialize<'de> for Trace {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Trace, D::Error> {
         let f = TraceFile::deserialize(d)?;
         let width = f.points.first().map_or(0, Vec::len);
+        if width == 0 && !f.points.is_empty() {
+            return Err(D::Error::custom(format!(
+                "points[0] of '{}' is empty: a row is t and the states",
+                f.agent
+            )));
+        }
         if let Some((k, r)) = f.points.iter().enumerate().find(|(_, r)| r.len() != width) {
             return Err(D::Error::custom(format!(
                 "points[{k}] of '{}' has {} values where points[0] has {width}",
@@ -216,6 +221,11 @@ mod tests {
             e.contains("points[3] of 'a' has 1 values where points[0] has 2"),
             "{e}"
         );
+        let empty = serde_json::json!({"agent": "a", "points": [[]], "modes": ["up"]});
+        let e = serde_json::from_value::<Trace>(empty)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("points[0] of 'a' is empty"), "{e}");
     }
 
     #[test]

@@ -66,13 +66,13 @@ fn row_value(var: Var, row: &[f64]) -> f64 {
     }
 }
 
-/// Pair rows by index into curve pieces (at most [`MAX_TRACE_POINTS`]
-/// points in all, by min/max decimation).
 /// A record's rows as slices.
 fn rows(points: &[Vec<f64>]) -> impl Iterator<Item = &[f64]> {
     points.iter().map(Vec::as_slice)
 }
 
+/// Pair rows by index into curve pieces (at most [`MAX_TRACE_POINTS`]
+/// points in all, by min/max decimation).
 fn pair_rows<'r>(
     x: Var,
     y: Var,

@@ -222,12 +222,14 @@ impl<'a> Stepper<'a> {
         let mut h = self.h_last.min(dt);
         let h_min = 1e-13 * (t_end.abs() + dt);
         // First-same-as-last across calls: the previous step ended where
-        // this one starts, in the same mode, under the same input.
+        // this one starts (the same bits of state and input, the same mode;
+        // the time within rounding: `k·dt + dt` and `(k+1)·dt` differ in
+        // the last bits, which only a flow that reads `t` sees).
+        let same = |a: &[f64], b: &[f64]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits())
+        };
         let resume = self.end.as_ref().is_some_and(|e| {
-            e.mode == mode
-                && (e.t - t0).abs() <= 1e-9 * dt
-                && e.x.as_slice() == &*x
-                && e.u.as_slice() == u
+            e.mode == mode && (e.t - t0).abs() <= 1e-9 * dt && same(&e.x, x) && same(&e.u, u)
         });
         if !resume {
             a.derivative(mode, t, x, u, &mut self.k[0]);

@@ -6,7 +6,7 @@
 use crate::hybrid::Trace;
 
 /// The rows of a trace to keep, in order: every row when there are at most
-/// `cap`, else at most `max(cap, 8 × width)` rows (`width`: values per row)
+/// `max(cap, 8 × width)` (`width`: values per row), else at most that many,
 /// chosen as the module documentation says.
 pub(crate) fn keep_rows(points: &[Vec<f64>], modes: &[String], cap: usize) -> Vec<usize> {
     let width = points.iter().map(Vec::len).max().unwrap_or(0);
@@ -21,8 +21,9 @@ pub(crate) fn keep_rows(points: &[Vec<f64>], modes: &[String], cap: usize) -> Ve
 }
 
 /// Min/max decimation of `n` rows of `width` values (`value(i, j)`; none or
-/// NaN where missing): every row when `n <= cap`; else, in order, at most
-/// `max(cap, 8 × width)` rows: per bucket of consecutive rows its first and
+/// NaN where missing): every row when `n <= max(cap, 8 × width)` (so a
+/// second thinning keeps what the first kept); else, in order, at most
+/// that many rows: per bucket of consecutive rows its first and
 /// last and, for each value `j >= 1`, a row where it is smallest and one
 /// where it is largest; and the rows on both sides of each `switch(i)`
 /// (row `i` differs in kind from row `i - 1`) when there are at most a
@@ -38,13 +39,14 @@ pub(crate) fn keep_indices(
     cap: usize,
     passes: usize,
 ) -> Vec<usize> {
-    if n <= cap {
-        return (0..n).collect();
-    }
     let width = width.max(1);
     // Per bucket: first, last, and the extremes of each value but the first.
     let per_bucket = 2 * width;
     let cap = cap.max(4 * per_bucket);
+    // After the cap is raised, so that thinning a thinned trace again keeps it.
+    if n <= cap {
+        return (0..n).collect();
+    }
     let mut switches: Vec<usize> = (1..n)
         .filter(|&i| switch(i))
         .flat_map(|i| [i - 1, i])
@@ -231,6 +233,24 @@ mod tests {
         let keep = keep_rows(&points, &modes, 500);
         assert!(keep.len() <= 500 && keep.len() >= 400, "{}", keep.len());
         assert_eq!((keep[0], *keep.last().unwrap()), (0, 1200));
+    }
+
+    #[test]
+    fn thinning_a_thinned_wide_trace_keeps_it() {
+        // 70 values a row: the bound is 560 rows, above the cap of 500.
+        let mut t = Trace::new("a", 70);
+        for i in 0..5000 {
+            // Noise: each value's extremes fall on rows of their own.
+            let row: Vec<f64> = (0..70)
+                .map(|j| (((i * 7919 + j * 104_729) % 10_007) as f64).sin())
+                .collect();
+            t.push(&row, if i < 2500 { "m" } else { "n" });
+        }
+        assert_eq!(thin_trace(&mut t, Some(500)), Some(5000));
+        let once = t.clone();
+        assert!(once.len() <= 560 && once.len() > 500, "{}", once.len());
+        assert_eq!(thin_trace(&mut t, Some(500)), None);
+        assert_eq!(t, once);
     }
 
     #[test]

@@ -11,7 +11,8 @@ use crate::hybrid::Scenario;
 use crate::report::{fnv1a_hex, Report};
 
 /// Run `analysis` on `scn` under `driver`: the report at full detail (see
-/// [`Report::compact`]), with the driver's source file as provenance and
+/// [`Report::compact`]; a `verify` report at the driver's
+/// [`Driver::detail`], full by default), with the driver's source file as provenance and
 /// the wall-clock time measured here.
 pub fn run(scn: &Scenario, analysis: &Analysis, driver: &Driver) -> Result<Report, RunError> {
     let start = Instant::now();
