@@ -151,6 +151,9 @@ impl ModeReacher<'_> {
             sw.before(&x);
             st.advance(mode, t, self.lp.dt, &mut x, &u);
             sw.after(mode, t, self.lp.dt, &x, &u, st.end_slope());
+            if let (None, Some(f)) = (st.end_slope(), sw.end_derivative()) {
+                st.seed_end(mode, t + self.lp.dt, &x, &u, f);
+            }
             out.extend_from_slice(&x);
         }
         (out, sw.out)
@@ -197,6 +200,9 @@ impl ModeReacher<'_> {
             sw.before(&x);
             st.advance(mode, t, self.lp.dt, &mut x, &u);
             sw.after(mode, t, self.lp.dt, &x, &u, st.end_slope());
+            if let (None, Some(f)) = (st.end_slope(), sw.end_derivative()) {
+                st.seed_end(mode, t + self.lp.dt, &x, &u, f);
+            }
             out.extend_from_slice(&x);
         }
         (out, sw.out)

@@ -161,8 +161,10 @@ impl<'a> Stepper<'a> {
             Dynamics::Continuous(flow) => match self.integrator {
                 Integrator::Rk4 { substeps } => {
                     let h = dt / substeps.max(1) as f64;
+                    let known = self.resumes(mode, t, dt, x, u);
+                    self.end_buf = self.end.take();
                     for s in 0..substeps.max(1) {
-                        self.rk4(flow, mode, t + s as f64 * h, h, x, u);
+                        self.rk4(flow, mode, t + s as f64 * h, h, x, u, s == 0 && known);
                     }
                 }
                 Integrator::Rk45 { rtol, atol } => {
@@ -183,11 +185,57 @@ impl<'a> Stepper<'a> {
         self.fsal.then_some(self.k[0].as_slice())
     }
 
+    /// Whether the last step ended where one from `t0` starts: the same
+    /// bits of state and input, the same mode, the time within rounding
+    /// (`k·dt + dt` and `(k+1)·dt` differ in the last bits, which only a
+    /// flow that reads `t` sees). Then `k[0]` is the derivative there.
+    fn resumes(&self, mode: usize, t0: f64, dt: f64, x: &[f64], u: &[f64]) -> bool {
+        let same = |a: &[f64], b: &[f64]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits())
+        };
+        self.end.as_ref().is_some_and(|e| {
+            e.mode == mode && (e.t - t0).abs() <= 1e-9 * dt && same(&e.x, x) && same(&e.u, u)
+        })
+    }
+
+    /// Record that the last step ended at `(mode, t, x, u)` with `k[0]` the derivative there.
+    fn record_end(&mut self, mode: usize, t: f64, x: &[f64], u: &[f64]) {
+        let mut end = self.end_buf.take().unwrap_or_default();
+        end.mode = mode;
+        end.t = t;
+        end.x.clear();
+        end.x.extend_from_slice(x);
+        end.u.clear();
+        end.u.extend_from_slice(u);
+        self.end = Some(end);
+    }
+
+    /// The derivative `slope` at the end `(mode, t, x, u)` of the last
+    /// step, computed by the caller (the excursions need it): an RK4 step
+    /// from there starts from it instead of computing it again.
+    pub fn seed_end(&mut self, mode: usize, t: f64, x: &[f64], u: &[f64], slope: &[f64]) {
+        if matches!(self.integrator, Integrator::Rk4 { .. }) && slope.len() == self.k[0].len() {
+            self.k[0].copy_from_slice(slope);
+            self.record_end(mode, t, x, u);
+        }
+    }
+
     #[allow(clippy::too_many_arguments)]
-    fn rk4(&mut self, a: &dyn Flow, mode: usize, t: f64, h: f64, x: &mut [f64], u: &[f64]) {
+    fn rk4(
+        &mut self,
+        a: &dyn Flow,
+        mode: usize,
+        t: f64,
+        h: f64,
+        x: &mut [f64],
+        u: &[f64],
+        k1_known: bool,
+    ) {
         let [k1, k2, k3, k4, ..] = &mut self.k;
         let tmp = &mut self.tmp;
-        a.derivative(mode, t, x, u, k1);
+        if !k1_known {
+            a.derivative(mode, t, x, u, k1);
+        }
         for i in 0..x.len() {
             tmp[i] = x[i] + 0.5 * h * k1[i];
         }
@@ -221,17 +269,8 @@ impl<'a> Stepper<'a> {
         let mut t = t0;
         let mut h = self.h_last.min(dt);
         let h_min = 1e-13 * (t_end.abs() + dt);
-        // First-same-as-last across calls: the previous step ended where
-        // this one starts (the same bits of state and input, the same mode;
-        // the time within rounding: `k·dt + dt` and `(k+1)·dt` differ in
-        // the last bits, which only a flow that reads `t` sees).
-        let same = |a: &[f64], b: &[f64]| {
-            a.len() == b.len() && a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits())
-        };
-        let resume = self.end.as_ref().is_some_and(|e| {
-            e.mode == mode && (e.t - t0).abs() <= 1e-9 * dt && same(&e.x, x) && same(&e.u, u)
-        });
-        if !resume {
+        // First-same-as-last across calls.
+        if !self.resumes(mode, t0, dt, x, u) {
             a.derivative(mode, t, x, u, &mut self.k[0]);
         }
         self.end_buf = self.end.take();
@@ -283,14 +322,7 @@ impl<'a> Stepper<'a> {
             }
             h *= factor;
         }
-        let mut end = self.end_buf.take().unwrap_or_default();
-        end.mode = mode;
-        end.t = t_end;
-        end.x.clear();
-        end.x.extend_from_slice(x);
-        end.u.clear();
-        end.u.extend_from_slice(u);
-        self.end = Some(end);
+        self.record_end(mode, t_end, x, u);
     }
 }
 
@@ -330,6 +362,66 @@ mod tests {
         let t: f64 = 10.0;
         assert!((x[0] - t.cos()).abs() < tol, "{x:?}");
         assert!((x[1] - t.sin()).abs() < tol, "{x:?}");
+    }
+
+    #[test]
+    fn a_seeded_rk4_step_skips_its_first_stage_and_ends_where_it_would() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        struct Counted(Vec<String>, AtomicUsize);
+        impl Agent for Counted {
+            fn kind(&self) -> &str {
+                "counted"
+            }
+            fn state_names(&self) -> &[String] {
+                &self.0
+            }
+            fn dynamics(&self) -> Dynamics<'_> {
+                Dynamics::Continuous(self)
+            }
+        }
+        impl Flow for Counted {
+            fn derivative(&self, _m: usize, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
+                self.1.fetch_add(1, Ordering::Relaxed);
+                dx[0] = -x[1] + 0.1 * x[0] * x[0];
+                dx[1] = x[0];
+            }
+        }
+        let a = Counted(vec!["a".into(), "b".into()], AtomicUsize::new(0));
+        let dt = 0.05;
+        let run = |seed: bool| {
+            let mut s = Stepper::new(&a, Integrator::Rk4 { substeps: 1 });
+            let mut x = [1.0, 0.0];
+            let mut f = [0.0; 2];
+            a.1.store(0, Ordering::Relaxed);
+            for k in 0..100 {
+                s.advance(0, k as f64 * dt, dt, &mut x, &[]);
+                if seed {
+                    a.derivative(0, (k + 1) as f64 * dt, &x, &[], &mut f);
+                    s.seed_end(0, (k + 1) as f64 * dt, &x, &[], &f);
+                }
+            }
+            (x, a.1.load(Ordering::Relaxed))
+        };
+        let (plain, plain_calls) = run(false);
+        let (seeded, seeded_calls) = run(true);
+        assert_eq!(plain, seeded);
+        assert_eq!(plain_calls, 400);
+        // Four per step: three stages and the caller's end slope.
+        assert_eq!(seeded_calls, 3 * 100 + 1 + 100, "{seeded_calls}");
+        // A changed state is not resumed from.
+        let mut s = Stepper::new(&a, Integrator::Rk4 { substeps: 1 });
+        let (mut x, mut y) = ([1.0, 0.0], [1.0, 0.0]);
+        let mut f = [0.0; 2];
+        s.advance(0, 0.0, dt, &mut x, &[]);
+        a.derivative(0, dt, &x, &[], &mut f);
+        s.seed_end(0, dt, &x, &[], &f);
+        x[0] += 1e-3;
+        s.advance(0, dt, dt, &mut x, &[]);
+        let mut fresh = Stepper::new(&a, Integrator::Rk4 { substeps: 1 });
+        fresh.advance(0, 0.0, dt, &mut y, &[]);
+        y[0] += 1e-3;
+        fresh.advance(0, dt, dt, &mut y, &[]);
+        assert_eq!(x, y);
     }
 
     #[test]

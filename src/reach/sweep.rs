@@ -165,6 +165,12 @@ impl<'a> Sweep<'a> {
         }
     }
 
+    /// The derivative at the end of the last recorded step, under its
+    /// input, when the recorder computed or was given it.
+    pub fn end_derivative(&self) -> Option<&[f64]> {
+        (self.on && self.valid).then_some(self.fa.as_slice())
+    }
+
     /// The input changes before the next step.
     pub fn input_changed(&mut self) {
         self.valid = false;
