@@ -78,13 +78,14 @@ pub struct Stepper<'a> {
     fsal: bool,
     /// The stage loops for this state dimension.
     kernels: Kernels,
-    /// Where the last RK45 step ended, with `k[0]` the derivative there.
+    /// Where the last step ended, with `k[0]` the derivative there: an RK45
+    /// step's own last stage, or an RK4 end the caller seeded.
     end: Option<StepEnd>,
     /// A spare [`StepEnd`], so recording one allocates nothing.
     end_buf: Option<StepEnd>,
 }
 
-/// The point an RK45 step ended at: mode, time, state and input.
+/// The point a step ended at: mode, time, state and input.
 #[derive(Default)]
 struct StepEnd {
     mode: usize,
