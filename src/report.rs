@@ -247,7 +247,11 @@ pub(crate) fn thinned_trace_records(runs: Vec<Run>, cap: Option<usize>) -> Vec<T
     let mut out = Vec::new();
     for (i, r) in runs.into_iter().enumerate() {
         for mut t in r.traces {
-            let thinned_from = cap.and_then(|_| thin::thin_trace(&mut t, cap));
+            // At full detail the rows stay exactly as recorded.
+            let thinned_from = match cap {
+                Some(_) => thin::thin_trace(&mut t, cap),
+                None => None,
+            };
             out.push(TraceRecord {
                 run: i,
                 points: t.rows().map(<[f64]>::to_vec).collect(),

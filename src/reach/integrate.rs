@@ -330,8 +330,17 @@ impl<'a> Stepper<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
 
-    struct Rot(Vec<String>);
+    /// A rotation that counts its derivative calls.
+    struct Rot(Vec<String>, AtomicUsize);
+
+    impl Rot {
+        fn new() -> Rot {
+            Rot(vec!["a".into(), "b".into()], AtomicUsize::new(0))
+        }
+    }
+
     impl Agent for Rot {
         fn kind(&self) -> &str {
             "rot"
@@ -347,13 +356,14 @@ mod tests {
 
     impl Flow for Rot {
         fn derivative(&self, _m: usize, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
+            self.1.fetch_add(1, Ordering::Relaxed);
             dx[0] = -x[1];
             dx[1] = x[0];
         }
     }
 
     fn check(integ: Integrator, tol: f64) {
-        let a = Rot(vec!["a".into(), "b".into()]);
+        let a = Rot::new();
         let mut s = Stepper::new(&a, integ);
         let mut x = [1.0, 0.0];
         let dt = 0.05;
@@ -367,27 +377,7 @@ mod tests {
 
     #[test]
     fn a_seeded_rk4_step_skips_its_first_stage_and_ends_where_it_would() {
-        use std::sync::atomic::{AtomicUsize, Ordering};
-        struct Counted(Vec<String>, AtomicUsize);
-        impl Agent for Counted {
-            fn kind(&self) -> &str {
-                "counted"
-            }
-            fn state_names(&self) -> &[String] {
-                &self.0
-            }
-            fn dynamics(&self) -> Dynamics<'_> {
-                Dynamics::Continuous(self)
-            }
-        }
-        impl Flow for Counted {
-            fn derivative(&self, _m: usize, _t: f64, x: &[f64], _u: &[f64], dx: &mut [f64]) {
-                self.1.fetch_add(1, Ordering::Relaxed);
-                dx[0] = -x[1] + 0.1 * x[0] * x[0];
-                dx[1] = x[0];
-            }
-        }
-        let a = Counted(vec!["a".into(), "b".into()], AtomicUsize::new(0));
+        let a = Rot::new();
         let dt = 0.05;
         let run = |seed: bool| {
             let mut s = Stepper::new(&a, Integrator::Rk4 { substeps: 1 });
