@@ -1,5 +1,5 @@
 //! The AutoLand perception pipeline: one render, one pass of each network
-//! (tract), one PnP, one whole observation ĥ(x, e), and a batch of 64
+//! (built-in engine), one PnP, one whole observation ĥ(x, e), and a batch of 64
 //! observations in parallel (rayon) for the throughput the issue asks for
 //! (≥ 150 observations/s on 2 cores).
 
@@ -17,7 +17,7 @@ const STATE: [f64; 6] = [-2500.0, 2.0, 94.0, 0.01, -0.05, 10.0];
 const NOMINAL: [f64; 2] = [1.0, 0.0];
 
 fn camera() -> RunwayCamera {
-    let nets = KeypointNets::load(Engine::Tract, None).expect("committed networks load");
+    let nets = KeypointNets::load(Engine::Builtin, None).expect("committed networks load");
     RunwayCamera::with_defaults(nets)
 }
 
@@ -25,7 +25,7 @@ fn bench(c: &mut Criterion) {
     let cam = camera();
     let pix = cam.view(&STATE, &NOMINAL);
     let det = cam.detect(&pix).expect("detection runs");
-    let nets = KeypointNets::load(Engine::Tract, None).unwrap();
+    let nets = KeypointNets::load(Engine::Builtin, None).unwrap();
     let loc = locator_input(&pix).to_f32();
     let crp = crop(&pix, crop_origin(det.centre.0)).to_f32();
     c.bench_function("render 640x480", |b| b.iter(|| cam.view(&STATE, &NOMINAL)));
@@ -46,10 +46,10 @@ fn bench(c: &mut Criterion) {
     c.bench_function("render 96x96 (the detector's window)", |b| {
         b.iter(|| r.render_window(&pose, &light, seed, origin, (96, 96)))
     });
-    c.bench_function("locator network (tract)", |b| {
+    c.bench_function("locator network (builtin)", |b| {
         b.iter(|| nets.locator.run(&loc).unwrap())
     });
-    c.bench_function("keypoint network (tract)", |b| {
+    c.bench_function("keypoint network (builtin)", |b| {
         b.iter(|| nets.detector.run(&crp).unwrap())
     });
     c.bench_function("detect (networks + PnP)", |b| {

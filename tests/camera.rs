@@ -1,5 +1,5 @@
 //! The AutoLand perception pipeline end to end: rendered views → locator and
-//! keypoint networks (tract) → PnP, along the reference approach and across
+//! keypoint networks (built-in engine) → PnP, along the reference approach and across
 //! the environment box.
 
 use versa::contracts::Observer;
@@ -7,7 +7,7 @@ use versa::perception::camera::network::{Engine, KeypointNets};
 use versa::perception::camera::{RunwayCamera, RunwayCameraOptions};
 
 fn camera() -> RunwayCamera {
-    let nets = KeypointNets::load(Engine::Tract, None).expect("the committed networks load");
+    let nets = KeypointNets::load(Engine::Builtin, None).expect("the committed networks load");
     nets.check().expect("output shapes");
     RunwayCamera::with_defaults(nets)
 }

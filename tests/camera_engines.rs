@@ -1,4 +1,4 @@
-//! The two network engines: tract (always) and ONNX Runtime (feature
+//! The two network engines: the built-in one (always) and ONNX Runtime (feature
 //! `onnxruntime`, with `ORT_DYLIB_PATH` set to the pip wheel's library) give
 //! the same heatmaps on rendered views, so the observer does not depend on
 //! the engine.
@@ -11,7 +11,7 @@ use versa::perception::camera::RunwayCamera;
 #[cfg(feature = "onnxruntime")]
 fn inputs() -> Vec<(Vec<f32>, Vec<f32>)> {
     use versa::perception::camera::keypoint::{crop, crop_origin, locator_input};
-    let nets = KeypointNets::load(Engine::Tract, None).unwrap();
+    let nets = KeypointNets::load(Engine::Builtin, None).unwrap();
     let cam = RunwayCamera::with_defaults(nets);
     [
         ([-2500.0, 2.0, 94.0, 0.01, -0.05], [1.0, 0.0]),
@@ -39,8 +39,8 @@ fn without_the_feature_onnxruntime_is_a_clear_error() {
 
 #[cfg(feature = "onnxruntime")]
 #[test]
-fn tract_and_onnxruntime_agree_on_both_networks() {
-    let t = KeypointNets::load(Engine::Tract, None).unwrap();
+fn builtin_and_onnxruntime_agree_on_both_networks() {
+    let t = KeypointNets::load(Engine::Builtin, None).unwrap();
     let o = KeypointNets::load(Engine::OnnxRuntime, None)
         .expect("ONNX Runtime loads (set ORT_DYLIB_PATH to the pip wheel's libonnxruntime.so)");
     let mut worst: f32 = 0.0;
@@ -56,7 +56,7 @@ fn tract_and_onnxruntime_agree_on_both_networks() {
             }
         }
     }
-    eprintln!("tract vs onnxruntime: max |diff| / max |logit| = {worst:.2e}");
+    eprintln!("builtin vs onnxruntime: max |diff| / max |logit| = {worst:.2e}");
     assert!(worst < 1e-4, "engines disagree: {worst}");
 }
 
@@ -68,7 +68,7 @@ fn the_observer_gives_the_same_pose_on_either_engine() {
         let nets = KeypointNets::load(engine, None).unwrap();
         RunwayCamera::with_defaults(nets)
     };
-    let (t, o) = (make(Engine::Tract), make(Engine::OnnxRuntime));
+    let (t, o) = (make(Engine::Builtin), make(Engine::OnnxRuntime));
     for x in [
         [-2600.0, 1.0, 100.0, 0.02, -0.05, 10.0],
         [-2000.0, -4.0, 72.0, -0.05, -0.05, 10.0],
@@ -80,7 +80,7 @@ fn the_observer_gives_the_same_pose_on_either_engine() {
             let tol = if k == 0 { 0.5 } else { 0.05 };
             assert!(
                 (a[k] - b[k]).abs() < tol,
-                "state {k}: tract {} vs onnxruntime {}",
+                "state {k}: builtin {} vs onnxruntime {}",
                 a[k],
                 b[k]
             );
@@ -94,7 +94,7 @@ fn opencv_and_the_own_pnp_agree_on_detected_keypoints() {
     use versa::perception::camera::opencv_pnp::solve_pnp_ransac_opencv;
     use versa::perception::camera::pnp::{solve_pnp_ransac, PnpOptions};
     use versa::perception::camera::{intrinsics, keypoints, PinholeCamera};
-    let nets = KeypointNets::load(Engine::Tract, None).unwrap();
+    let nets = KeypointNets::load(Engine::Builtin, None).unwrap();
     let cam = RunwayCamera::with_defaults(nets);
     let k = intrinsics(&PinholeCamera::default());
     let kps = keypoints();

@@ -152,7 +152,7 @@ enum Command {
         /// Draw the runway keypoints.
         #[arg(long)]
         keypoints: bool,
-        /// Run the perception pipeline (committed networks, tract, default settings) on the view: draw its crop and keypoints, print its estimate.
+        /// Run the perception pipeline (committed networks, built-in engine, default settings) on the view: draw its crop and keypoints, print its estimate.
         #[arg(long)]
         detect: bool,
         /// A 3 × 3 montage over the environment grid (runway: ambient 0.2, 0.7, 1.2 × sun −0.1, 0.25, 0.6; lab: ambient 0, −0.5, −1 × fog 0, 0.5, 1).

@@ -193,10 +193,10 @@ fn draw_true_keypoints(
 }
 
 /// Run the runway camera at state `x` under `e` (it renders the views its
-/// networks see): the committed networks on tract with the default settings
+/// networks see): the committed networks on the built-in engine with the default settings
 /// (not the scenario's observer parameters).
 fn detect_view(x: &[f64], e: &[f64]) -> Result<Detection> {
-    let nets = KeypointNets::load(Engine::Tract, None).map_err(|e| anyhow::anyhow!(e.0))?;
+    let nets = KeypointNets::load(Engine::Builtin, None).map_err(|e| anyhow::anyhow!(e.0))?;
     let cam = RunwayCamera::with_defaults(nets);
     cam.observe(x, e).map_err(|e| anyhow::anyhow!(e.0))
 }

@@ -6,4 +6,5 @@
 
 pub mod camera;
 pub mod lab;
+pub mod nn;
 pub mod render;

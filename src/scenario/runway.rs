@@ -11,7 +11,7 @@ use crate::contracts::Observer;
 use crate::perception::camera::network::{Engine, KeypointNets};
 use crate::perception::camera::{RunwayCamera, RunwayCameraOptions, ESTIMATED};
 
-/// Build the runway camera from its `params`: `engine` (`tract` or
+/// Build the runway camera from its `params`: `engine` (`builtin` or
 /// `onnxruntime`), `models` (a directory with the two ONNX files; default the
 /// committed ones), `min_confidence`, `min_keypoints`, `min_inliers`, `inlier_px`, `fallback`
 /// ({x, y, z, psi, theta}).
@@ -70,14 +70,17 @@ fn picks(c: &ObserverContext) -> Result<Vec<usize>, ScenarioError> {
         .collect::<Result<_, _>>()
 }
 
-/// The `engine` parameter (default tract).
+/// The `engine` parameter (default `builtin`).
 fn engine(p: &Params) -> Result<Engine, ScenarioError> {
     Ok(match p.value("engine") {
-        None => Engine::Tract,
+        None => Engine::Builtin,
         Some(Value::String(s)) => Engine::parse(s).ok_or_else(|| {
             p.error(
                 "engine",
-                format!("unknown engine '{s}' (tract, onnxruntime)"),
+                match s.as_str() {
+                    "tract" => "the tract engine was replaced by the built-in one: use \"builtin\" (or \"onnxruntime\")".to_string(),
+                    _ => format!("unknown engine '{s}' (builtin, onnxruntime)"),
+                },
             )
         })?,
         Some(v) => {

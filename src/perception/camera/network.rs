@@ -1,11 +1,12 @@
-//! The keypoint networks (ONNX) and the engines that run them: `tract`
-//! (pure Rust, the default) and ONNX Runtime (feature `onnxruntime`).
+//! The keypoint networks (ONNX) and the engines that run them: the built-in
+//! one ([`crate::perception::nn`], pure Rust, the default) and ONNX Runtime
+//! (feature `onnxruntime`).
 
 use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use tract_onnx::prelude::*;
+use crate::perception::nn::BuiltinNet;
 
 use super::keypoint::{CROP, DETECTOR_STRIDE, KEYPOINTS, LOCATOR_H, LOCATOR_STRIDE, LOCATOR_W};
 pub use super::net::{Net, NetError};
@@ -18,18 +19,18 @@ pub const DETECTOR_ONNX: &[u8] = include_bytes!("../../../models/runway-keypoint
 /// The engine that runs the networks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Engine {
-    /// tract-onnx, pure Rust (always available).
-    Tract,
+    /// The built-in engine ([`crate::perception::nn`]), pure Rust (always available).
+    Builtin,
     /// ONNX Runtime through `ort`, loaded at run time from `ORT_DYLIB_PATH`
     /// (only with the cargo feature `onnxruntime`).
     OnnxRuntime,
 }
 
 impl Engine {
-    /// Parse an engine name (`tract`, `onnxruntime`).
+    /// Parse an engine name (`builtin`, `onnxruntime`).
     pub fn parse(name: &str) -> Option<Engine> {
         match name {
-            "tract" => Some(Engine::Tract),
+            "builtin" => Some(Engine::Builtin),
             "onnxruntime" => Some(Engine::OnnxRuntime),
             _ => None,
         }
@@ -39,7 +40,7 @@ impl Engine {
 impl fmt::Display for Engine {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
-            Engine::Tract => "tract",
+            Engine::Builtin => "builtin",
             Engine::OnnxRuntime => "onnxruntime",
         })
     }
@@ -65,64 +66,10 @@ impl Source {
     }
 }
 
-/// A network run by tract, optimised for its fixed input shape.
-struct TractNet {
-    plan: Arc<TypedRunnableModel>,
-    shape: [usize; 4],
-}
-
-impl TractNet {
-    fn load(src: &Source, shape: [usize; 4]) -> Result<TractNet, NetError> {
-        let bytes = src.bytes()?;
-        let err = |e: TractError| NetError(format!("tract: {e:#}"));
-        let plan = tract_onnx::onnx()
-            .model_for_read(&mut &bytes[..])
-            .map_err(err)?
-            .with_input_fact(0, f32::fact(shape).into())
-            .map_err(err)?
-            .into_optimized()
-            .map_err(err)?
-            .into_runnable()
-            .map_err(err)?;
-        Ok(TractNet { plan, shape })
-    }
-}
-
-impl Net for TractNet {
-    fn run(&self, input: &[f32]) -> Result<Vec<f32>, NetError> {
-        let err = |e: TractError| NetError(format!("tract: {e:#}"));
-        let t = Tensor::from_shape(&self.shape, input).map_err(err)?;
-        let out = self.plan.run(tvec!(t.into()));
-        clear_upper_vector_state();
-        let out = out.map_err(err)?;
-        let view = out[0].to_plain_array_view::<f32>().map_err(err)?;
-        Ok(view.iter().copied().collect())
-    }
-}
-
-/// tract's AVX-512 kernels can return with the upper halves of the vector
-/// registers dirty; until a `vzeroupper`, every SSE instruction after them
-/// pays a transition penalty (measured: the renderer ran 1.8× slower after one
-/// network pass). Clear them, as compiled AVX code does on return.
-pub(crate) fn clear_upper_vector_state() {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: the CPU has AVX (checked above), all `zero_upper` needs.
-        unsafe { zero_upper() }
-    }
-}
-
-/// `vzeroupper`, through the intrinsic (the compiler knows what it clobbers).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn zero_upper() {
-    std::arch::x86_64::_mm256_zeroupper();
-}
-
 /// Load a network for `engine` with input `shape`.
 pub fn load(engine: Engine, src: &Source, shape: [usize; 4]) -> Result<Arc<dyn Net>, NetError> {
     match engine {
-        Engine::Tract => Ok(Arc::new(TractNet::load(src, shape)?)),
+        Engine::Builtin => Ok(Arc::new(BuiltinNet::load(&src.bytes()?, shape)?)),
         Engine::OnnxRuntime => load_ort(src, shape),
     }
 }

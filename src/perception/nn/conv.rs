@@ -1,0 +1,219 @@
+//! A 2-D convolution (ONNX `Conv`, group 1, no dilation): the input's patches
+//! laid out as columns (im2col) and one matrix product with the weights
+//! (`matrixmultiply::sgemm`), then the bias and, when fused, the `Relu`.
+
+use super::onnx::{Node, Tensor};
+use super::plan::Chw;
+use super::NetError;
+
+/// A convolution's weights and geometry, ready to run.
+#[derive(Clone, Debug)]
+pub(crate) struct Conv {
+    /// Weights `[out, in · kh · kw]`, row-major.
+    weights: Vec<f32>,
+    /// One bias per output channel.
+    bias: Vec<f32>,
+    outputs: usize,
+    kernel: [usize; 2],
+    stride: [usize; 2],
+    /// Padding `[top, left, bottom, right]`.
+    pads: [usize; 4],
+    /// Whether a `Relu` follows (fused).
+    pub(crate) relu: bool,
+}
+
+impl Conv {
+    /// The convolution of `node` with weights `w` (`[out, in, kh, kw]`) and bias `b`, on inputs of `shape`.
+    pub(crate) fn new(
+        node: &Node,
+        w: &Tensor,
+        b: Option<&Tensor>,
+        [c, _, _]: Chw,
+    ) -> Result<Conv, NetError> {
+        let bad = |m: String| NetError(format!("{}: {m}", node.label()));
+        let &[outputs, inputs, kh, kw] = w.dims.as_slice() else {
+            return Err(bad(format!(
+                "weights of dimensions {:?}, not [out, in, kh, kw]",
+                w.dims
+            )));
+        };
+        if inputs != c {
+            return Err(bad(format!(
+                "weights for {inputs} input channels, the input has {c}"
+            )));
+        }
+        let ints = |name: &str, default: Vec<i64>| {
+            node.attribute(name).map_or(default, |a| a.ints.clone())
+        };
+        let group = node.attribute("group").and_then(|a| a.int).unwrap_or(1);
+        if group != 1 {
+            return Err(bad(format!(
+                "group {group}: only group 1 is supported by the built-in engine"
+            )));
+        }
+        if ints("dilations", vec![1, 1]) != [1, 1] {
+            return Err(bad(
+                "dilations other than 1 are not supported by the built-in engine".into(),
+            ));
+        }
+        let auto = node
+            .attribute("auto_pad")
+            .and_then(|a| a.string.clone())
+            .unwrap_or_else(|| "NOTSET".into());
+        if auto != "NOTSET" {
+            return Err(bad(format!(
+                "auto_pad '{auto}' is not supported by the built-in engine (give pads)"
+            )));
+        }
+        let kernel = ints("kernel_shape", vec![kh as i64, kw as i64]);
+        if kernel != [kh as i64, kw as i64] {
+            return Err(bad(format!(
+                "kernel_shape {kernel:?} does not match the weights' {kh}x{kw}"
+            )));
+        }
+        let to_usize = |v: Vec<i64>, n: usize, what: &str| -> Result<Vec<usize>, NetError> {
+            if v.len() != n || v.iter().any(|&x| x < 0) {
+                return Err(bad(format!("{what} {v:?}: need {n} non-negative values")));
+            }
+            Ok(v.into_iter().map(|x| x as usize).collect())
+        };
+        let stride = to_usize(ints("strides", vec![1, 1]), 2, "strides")?;
+        if stride.contains(&0) {
+            return Err(bad("strides must be positive".into()));
+        }
+        let pads = to_usize(ints("pads", vec![0; 4]), 4, "pads")?;
+        let bias = match b {
+            Some(b) if b.data.len() == outputs => b.data.clone(),
+            Some(b) => {
+                return Err(bad(format!(
+                    "{} biases for {outputs} output channels",
+                    b.data.len()
+                )))
+            }
+            None => vec![0.0; outputs],
+        };
+        Ok(Conv {
+            weights: w.data.clone(),
+            bias,
+            outputs,
+            kernel: [kh, kw],
+            stride: [stride[0], stride[1]],
+            pads: [pads[0], pads[1], pads[2], pads[3]],
+            relu: false,
+        })
+    }
+
+    /// The output shape on inputs of `shape`.
+    pub(crate) fn output_shape(&self, [_, h, w]: Chw) -> Chw {
+        let side = |n: usize, k: usize, lo: usize, hi: usize, s: usize| {
+            (n + lo + hi).saturating_sub(k) / s + 1
+        };
+        [
+            self.outputs,
+            side(
+                h,
+                self.kernel[0],
+                self.pads[0],
+                self.pads[2],
+                self.stride[0],
+            ),
+            side(
+                w,
+                self.kernel[1],
+                self.pads[1],
+                self.pads[3],
+                self.stride[1],
+            ),
+        ]
+    }
+
+    /// Whether the input is its own column matrix (1x1 kernel, stride 1, no padding).
+    fn pointwise(&self) -> bool {
+        self.kernel == [1, 1] && self.stride == [1, 1] && self.pads == [0; 4]
+    }
+
+    /// Convolve `input` (of `shape`) into `out` (of `out_shape`); `scratch` holds the columns.
+    pub(crate) fn run(
+        &self,
+        input: &[f32],
+        shape: Chw,
+        out: &mut [f32],
+        out_shape: Chw,
+        scratch: &mut Vec<f32>,
+    ) {
+        let n = out_shape[1] * out_shape[2];
+        let k = shape[0] * self.kernel[0] * self.kernel[1];
+        let cols: &[f32] = if self.pointwise() {
+            input
+        } else {
+            scratch.resize(k * n, 0.0);
+            self.im2col(input, shape, out_shape, scratch);
+            scratch
+        };
+        for (row, &b) in out.chunks_exact_mut(n).zip(&self.bias) {
+            row.fill(b);
+        }
+        // SAFETY: `weights` is `outputs × k`, `cols` is `k × n` and `out` is
+        // `outputs × n`, all row-major, as the strides say.
+        unsafe {
+            matrixmultiply::sgemm(
+                self.outputs,
+                k,
+                n,
+                1.0,
+                self.weights.as_ptr(),
+                k as isize,
+                1,
+                cols.as_ptr(),
+                n as isize,
+                1,
+                1.0,
+                out.as_mut_ptr(),
+                n as isize,
+                1,
+            );
+        }
+        if self.relu {
+            out.iter_mut().for_each(|v| *v = v.max(0.0));
+        }
+    }
+
+    /// The columns: row `(c, ky, kx)`, column `(oy, ox)` holds the input at
+    /// `(c, oy·sy + ky − top, ox·sx + kx − left)`, zero outside.
+    fn im2col(&self, input: &[f32], [c, h, w]: Chw, [_, ho, wo]: Chw, cols: &mut [f32]) {
+        let ([kh, kw], [sy, sx]) = (self.kernel, self.stride);
+        let (top, left) = (self.pads[0], self.pads[1]);
+        let mut rows = cols.chunks_exact_mut(ho * wo);
+        for ch in 0..c {
+            let plane = &input[ch * h * w..][..h * w];
+            for ky in 0..kh {
+                for kx in 0..kw {
+                    let row = rows.next().expect("one row per (channel, ky, kx)");
+                    // Output columns whose input column is inside: ox·sx + kx − left ∈ [0, w).
+                    let lo = left.saturating_sub(kx).div_ceil(sx).min(wo);
+                    let hi = (w + left).saturating_sub(kx).div_ceil(sx).clamp(lo, wo);
+                    for (oy, dst) in row.chunks_exact_mut(wo).enumerate() {
+                        let iy = (oy * sy + ky).wrapping_sub(top);
+                        if iy >= h {
+                            dst.fill(0.0);
+                            continue;
+                        }
+                        let src = &plane[iy * w..][..w];
+                        dst[..lo].fill(0.0);
+                        dst[hi..].fill(0.0);
+                        let first = lo * sx + kx - left;
+                        if sx == 1 {
+                            dst[lo..hi].copy_from_slice(&src[first..first + (hi - lo)]);
+                        } else {
+                            for (d, s) in
+                                dst[lo..hi].iter_mut().zip(src[first..].iter().step_by(sx))
+                            {
+                                *d = *s;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
