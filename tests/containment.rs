@@ -232,6 +232,60 @@ fn a_thermostat_tree_grows_with_its_switches_and_holds_simulations() {
     }
 }
 
+/// A thermostat whose flows read the time (the ambient drifts as
+/// `0.2 sin t`), so its tree is not time-abstract: children are reached
+/// from every entry instant. Chunks of `max_window` steps cut on one grid
+/// of absolute steps, and children of cousins in the same cell merged,
+/// keep the tree from multiplying at every switch (it reached the 500-node
+/// bound at 3.8 s and answered `unknown` before; with refinement it ran for
+/// more than ten minutes): it is proved in one partition, every simulation
+/// lies in the tubes, and a merged node is a child of each of its parents.
+#[test]
+fn a_time_reading_thermostat_merges_its_cousins_and_holds_simulations() {
+    let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/thermostat.json");
+    let mut text = std::fs::read_to_string(p).unwrap();
+    for (a, b) in [
+        ("-0.5 * (T - 30)", "-0.5 * (T - 30 - 0.2 * sin(t))"),
+        ("-0.5 * T", "-0.5 * (T - 0.2 * sin(t))"),
+    ] {
+        assert!(text.contains(a));
+        text = text.replace(a, b);
+    }
+    let reg = versa::scenario::Registry::with_builtins();
+    let scn = versa::scenario::from_str(&text, &reg).unwrap().scenario;
+    assert!(!scn.time_abstract());
+    let sims = simulate(
+        &scn,
+        &SimulateOptions {
+            runs: RUNS,
+            seed: Some(9),
+        },
+    );
+    let switches = sims.runs.iter().map(|r| r.transitions).max().unwrap();
+    assert!(switches >= 14, "{switches}");
+    let res = check_inside_with(&scn, "time-reading thermostat", Bloat::PiecewiseExp);
+    assert_eq!(res.verdict, Verdict::Safe, "{}", res.guarantee);
+    assert_eq!(res.partitions.len(), 1);
+    let tree = res.partitions[0].tree.as_ref().unwrap();
+    assert!(tree.incomplete.is_none());
+    assert!(tree.merged > 0);
+    assert!(tree.nodes.len() < 400, "{} nodes", tree.nodes.len());
+    // Every node but the root is some node's child, its first parent's among them.
+    let mut parents = vec![0; tree.nodes.len()];
+    for n in &tree.nodes {
+        for &c in &n.children {
+            parents[c] += 1;
+        }
+    }
+    for n in &tree.nodes[1..] {
+        let first = n.parent.expect("a parent");
+        assert!(tree.nodes[first].children.contains(&n.id));
+    }
+    assert!(parents[1..].iter().all(|&k| k >= 1));
+    assert!(parents.iter().any(|&k| k >= 2), "no node has two parents");
+    assert_eq!(tree.transitions(), parents.iter().sum::<usize>());
+}
+
 /// A run whose reset moves across it is still cut into chunks of
 /// `max_window`: `y` sweeps 5 units while `x` crosses its guard over half a
 /// second, so one child for the whole run would enter with all of it.

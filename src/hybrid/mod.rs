@@ -14,6 +14,7 @@ mod tree;
 
 pub use builder::ScenarioBuilder;
 pub use layout::Layout;
+pub(crate) use node::is_zero;
 pub use node::{NodeAgent, NodeEnd, ReachNode, ReachTree, TransitionInfo};
 pub(crate) use scenario::invalid;
 pub use scenario::{AgentSpec, BoundTransition, Limits, Scenario, ScenarioError};

@@ -146,12 +146,22 @@ pub struct ReachTree {
     pub tubes: usize,
     /// Total sample simulations run.
     pub simulations: usize,
+    /// Children merged into a queued node entering the same modes over the
+    /// same window (so that node has several parents; trees that are not
+    /// time-abstract, one agent).
+    #[serde(default, skip_serializing_if = "crate::hybrid::is_zero")]
+    pub merged: usize,
+}
+
+/// Whether a count is zero (not written to files).
+pub(crate) fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 impl ReachTree {
-    /// Number of transitions taken (edges).
+    /// Number of transitions taken (edges: a merged node has an edge from each parent).
     pub fn transitions(&self) -> usize {
-        self.nodes.len().saturating_sub(1)
+        self.nodes.iter().map(|n| n.children.len()).sum()
     }
 
     /// The three-valued requirement check over the whole tree.

@@ -42,7 +42,11 @@ use crate::geom::{mix, BoxN, Interval};
 use crate::reach::{BoxPredicate, ClosedLoop, ReachError, ReachMethod, Tube};
 
 struct Pending {
-    parent: Option<usize>,
+    /// The nodes it is a child of: one, or several when cousins were merged
+    /// ([`Builder::enqueue`]); none for the root.
+    parents: Vec<usize>,
+    /// The transition `(agent, index)` it enters by.
+    via: Option<(usize, usize)>,
     depth: usize,
     modes: Vec<usize>,
     k0: usize,
@@ -98,9 +102,11 @@ pub fn reach_tree(
             random_samples: method.random_samples(),
             tubes: 0,
             simulations: 0,
+            merged: 0,
         },
         queue: VecDeque::from([Pending {
-            parent: None,
+            parents: Vec::new(),
+            via: None,
             depth: 0,
             modes: scn.init_modes().to_vec(),
             k0: 0,
@@ -176,13 +182,13 @@ impl Builder<'_> {
         for t in &mut reached.tubes {
             t.truncate(keep);
         }
-        if let Some(parent) = p.parent {
+        for &parent in &p.parents {
             self.tree.nodes[parent].children.push(id);
         }
         let start_t = p.k0 as f64 * scn.dt;
         self.tree.nodes.push(ReachNode {
             id,
-            parent: p.parent,
+            parent: p.parents.first().copied(),
             depth: p.depth,
             start: [start_t, start_t + p.entry as f64 * scn.dt],
             lag: p.slack as f64 * scn.dt,
@@ -344,6 +350,9 @@ impl Builder<'_> {
         let off = scn.layout().offset(a);
         let dim = p.init[a].dim();
         // Each window with its reset when already known (a tight run's).
+        // Where cousins may merge, chunks are cut on one grid of absolute
+        // steps, so that the chunks of overlapping runs coincide.
+        let merges = self.merges();
         let windows: Vec<Window> = hit_runs(hit, scan.keep())
             .into_iter()
             .flat_map(|run| {
@@ -351,10 +360,15 @@ impl Builder<'_> {
                     .time_abstract
                     .then(|| tight_run_reset(tr, &scan.joints, run, off, dim, starts_outside))
                     .flatten();
-                match tight {
-                    Some(reset) => vec![(run, Some(reset))],
-                    None => chunks(run, w).into_iter().map(|c| (c, None)).collect(),
+                if let Some(reset) = tight {
+                    return vec![(run, Some(reset))];
                 }
+                let cut = if merges {
+                    aligned_chunks(run, w, p.k0 % w)
+                } else {
+                    chunks(run, w)
+                };
+                cut.into_iter().map(|c| (c, None)).collect()
             })
             .collect();
         for ((ks, ke), known) in windows {
@@ -383,9 +397,63 @@ impl Builder<'_> {
                 ));
                 continue;
             }
-            let child = self.child(p, id, a, tr, (ks, ke), reset, scan, reached);
-            self.queue.push_back(child);
+            let mut child = self.child(p, id, a, tr, (ks, ke), reset, scan, reached);
+            child.via = Some((a, j));
+            self.enqueue(child);
         }
+    }
+
+    /// Whether children entering the same mode over the same window merge
+    /// ([`enqueue`](Self::enqueue)): trees that are not time-abstract with
+    /// one agent (so no tube is carried over from a parent).
+    fn merges(&self) -> bool {
+        !self.time_abstract && self.scn.agents.len() == 1
+    }
+
+    /// Queue `child`, or merge it into a queued node that enters the same
+    /// modes by the same transition within the same cell of `max_window`
+    /// absolute steps: the merged node's entry window is the join of the two
+    /// (so at most `max_window` steps), its entry set the hull of the two,
+    /// and its parents both nodes'. Every member of either enters at an
+    /// instant of the joined window in a state of the hull, so the merged
+    /// node's reach covers both. Only in trees where
+    /// [`merges`](Self::merges) holds, whose chunks are cut on that grid, so
+    /// that the children of cousins whose hit runs overlap join instead of
+    /// multiplying.
+    fn enqueue(&mut self, child: Pending) {
+        let w = self.scn.limits.max_window.max(1);
+        let same = |q: &Pending| {
+            q.via == child.via
+                && q.modes == child.modes
+                && q.k0 / w == child.k0 / w
+                && q.inherited
+                    .iter()
+                    .chain(&child.inherited)
+                    .all(Option::is_none)
+        };
+        let found = if self.merges() {
+            self.queue.iter_mut().find(|q| same(q))
+        } else {
+            None
+        };
+        let Some(q) = found else {
+            self.queue.push_back(child);
+            return;
+        };
+        for (mine, theirs) in q.init.iter_mut().zip(&child.init) {
+            *mine = mine.hull(theirs).expect("same dimension");
+        }
+        // Both windows lie in one cell of the grid, so the joined one is at most `w` long.
+        let end = (q.k0 + q.window).max(child.k0 + child.window);
+        q.k0 = q.k0.min(child.k0);
+        q.window = end - q.k0;
+        q.entry = q.window;
+        q.parents.extend(child.parents);
+        q.depth = q.depth.max(child.depth);
+        if let (Some(t), Some(c)) = (q.transition.as_mut(), child.transition) {
+            t.time = [t.time[0].min(c.time[0]), t.time[1].max(c.time[1])];
+        }
+        self.tree.merged += 1;
     }
 
     /// The child of node `id` (reached from `p`) where agent `a` takes `tr`
@@ -435,7 +503,8 @@ impl Builder<'_> {
         let mut modes = p.modes.clone();
         modes[a] = tr.to;
         Pending {
-            parent: Some(id),
+            parents: vec![id],
+            via: None,
             depth: p.depth + 1,
             modes,
             k0: p.k0 + ks,
@@ -470,4 +539,46 @@ fn active_transitions(scn: &Scenario, modes: &[usize]) -> Vec<(usize, usize)> {
 
 fn mode_name(scn: &Scenario, a: usize, m: usize) -> String {
     scn.agents[a].agent.mode_names()[m].clone()
+}
+
+/// The run `(first, last)` cut into chunks of at most `w` steps, cut where
+/// `(phase + k) % w == 0`: on one grid of absolute steps when `phase` is the
+/// node's first step modulo `w`.
+fn aligned_chunks((first, last): (usize, usize), w: usize, phase: usize) -> Vec<(usize, usize)> {
+    let w = w.max(1);
+    let mut out = Vec::new();
+    let mut c = first;
+    while c <= last {
+        let end = c + (w - 1 - (phase + c) % w);
+        out.push((c, end.min(last)));
+        c = end + 1;
+    }
+    out
+}
+
+#[cfg(test)]
+mod chunk_tests {
+    use super::{aligned_chunks, chunks};
+
+    #[test]
+    fn aligned_chunks_cut_on_the_absolute_grid_and_cover_the_run() {
+        assert_eq!(
+            aligned_chunks((3, 12), 5, 0),
+            vec![(3, 4), (5, 9), (10, 12)]
+        );
+        assert_eq!(aligned_chunks((3, 12), 5, 2), vec![(3, 7), (8, 12)]);
+        for (run, w) in [((0, 0), 1), ((4, 30), 7), ((0, 99), 5), ((17, 18), 3)] {
+            assert!(aligned_chunks(run, w, 0).len() >= chunks(run, w).len());
+            for phase in 0..w {
+                let c = aligned_chunks(run, w, phase);
+                assert_eq!(c.first().unwrap().0, run.0);
+                assert_eq!(c.last().unwrap().1, run.1);
+                for pair in c.windows(2) {
+                    assert_eq!(pair[0].1 + 1, pair[1].0);
+                    assert_eq!((phase + pair[1].0) % w, 0, "{c:?}");
+                }
+                assert!(c.iter().all(|&(a, b)| a <= b && b - a < w));
+            }
+        }
+    }
 }

@@ -44,6 +44,9 @@ pub struct TreeRecord {
     pub tubes: usize,
     /// Total sample simulations run.
     pub simulations: usize,
+    /// Children merged into another node ([`ReachTree::merged`]).
+    #[serde(default, skip_serializing_if = "crate::hybrid::is_zero")]
+    pub merged: usize,
 }
 
 /// A reach-tree node as stored: each agent's tube as a [`TubeRecord`].
@@ -102,6 +105,7 @@ impl From<&ReachTree> for TreeRecord {
             random_samples,
             tubes,
             simulations,
+            merged,
         } = t;
         TreeRecord {
             nodes: nodes.iter().map(NodeRecord::from).collect(),
@@ -110,6 +114,7 @@ impl From<&ReachTree> for TreeRecord {
             random_samples: *random_samples,
             tubes: *tubes,
             simulations: *simulations,
+            merged: *merged,
         }
     }
 }

@@ -3,8 +3,7 @@
 //! (`matrixmultiply::sgemm`), then the bias and, when fused, the `Relu`.
 
 use super::onnx::{Node, Tensor};
-use super::plan::Chw;
-use super::NetError;
+use super::{Chw, NetError};
 
 /// A convolution's weights and geometry, ready to run.
 #[derive(Clone, Debug)]

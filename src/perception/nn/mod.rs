@@ -13,6 +13,9 @@ mod proto;
 pub use onnx::{Attribute, Model, Node, Tensor};
 pub use plan::Plan;
 
+/// The shape `[channels, height, width]` of one image's tensor (batch 1).
+pub(crate) type Chw = [usize; 3];
+
 /// Why a network could not be loaded or run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{0}")]

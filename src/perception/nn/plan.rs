@@ -5,10 +5,7 @@ use std::collections::HashMap;
 
 use super::conv::Conv;
 use super::onnx::{Model, Node};
-use super::NetError;
-
-/// The shape `[channels, height, width]` of one image's tensor (batch 1).
-pub(crate) type Chw = [usize; 3];
+use super::{Chw, NetError};
 
 /// What one step computes.
 #[derive(Clone, Debug)]

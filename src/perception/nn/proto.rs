@@ -74,7 +74,7 @@ impl<'a> Wire<'a> {
 
 /// Little-endian 32-bit floats (an ONNX tensor's `raw_data`).
 pub(crate) fn little_endian_f32(b: &[u8], what: &str) -> Result<Vec<f32>, NetError> {
-    if b.len() % 4 != 0 {
+    if !b.len().is_multiple_of(4) {
         return Err(malformed(what));
     }
     Ok(b.chunks_exact(4)
