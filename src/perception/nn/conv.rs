@@ -145,9 +145,13 @@ impl Conv {
         let cols: &[f32] = if self.pointwise() {
             input
         } else {
-            scratch.resize(k * n, 0.0);
-            self.im2col(input, shape, out_shape, scratch);
-            scratch
+            // Grown, never shrunk: every value of it is written below.
+            if scratch.len() < k * n {
+                scratch.resize(k * n, 0.0);
+            }
+            let cols = &mut scratch[..k * n];
+            self.im2col(input, shape, out_shape, cols);
+            cols
         };
         for (row, &b) in out.chunks_exact_mut(n).zip(&self.bias) {
             row.fill(b);

@@ -106,20 +106,26 @@ impl Plan {
         let (values, scratch) = pool.split_at_mut(self.shapes.len());
         for s in &self.steps {
             let shape = self.shapes[s.output];
-            let mut out = std::mem::take(&mut values[s.output]);
-            // Same length call after call: no zeroing, no fresh pages.
-            out.resize(shape.iter().product(), 0.0);
+            let mut buffer = std::mem::take(&mut values[s.output]);
+            // Grown, never shrunk (the step writes every value it keeps):
+            // no zeroing and no fresh pages from one run to the next, even
+            // when two networks take turns on a thread.
+            let len = shape.iter().product();
+            if buffer.len() < len {
+                buffer.resize(len, 0.0);
+            }
+            let out = &mut buffer[..len];
             let value = |i: usize| {
                 if i == self.input {
                     input
                 } else {
-                    &values[i][..]
+                    &values[i][..self.shapes[i].iter().product()]
                 }
             };
             let first = value(s.inputs[0]);
             let in_shape = self.shapes[s.inputs[0]];
             match &s.op {
-                Op::Conv(conv) => conv.run(first, in_shape, &mut out, shape, &mut scratch[0]),
+                Op::Conv(conv) => conv.run(first, in_shape, out, shape, &mut scratch[0]),
                 Op::Relu => out
                     .iter_mut()
                     .zip(first)
@@ -145,12 +151,12 @@ impl Plan {
                     }
                 }
             }
-            values[s.output] = out;
+            values[s.output] = buffer;
         }
         let result = if self.output == self.input {
             input.to_vec()
         } else {
-            values[self.output].clone()
+            values[self.output][..self.shapes[self.output].iter().product()].to_vec()
         };
         POOL.set(pool);
         Ok(result)

@@ -294,3 +294,22 @@ fn a_truncated_or_foreign_file_is_an_error_not_a_panic() {
         .0;
     assert!(e.contains("ONNX"), "{e}");
 }
+
+#[test]
+fn two_networks_taking_turns_on_a_thread_give_the_same_bits() {
+    // The buffers kept between runs are shared by every network on a thread
+    // and only grow: a run must not read what another left behind.
+    let loc = BuiltinNet::load(LOCATOR, [1, 3, 120, 160]).unwrap();
+    let det = BuiltinNet::load(DETECTOR, [1, 3, 96, 96]).unwrap();
+    let (l1, l2) = (input(3 * 120 * 160, 21), input(3 * 120 * 160, 22));
+    let (d1, d2) = (input(3 * 96 * 96, 23), input(3 * 96 * 96, 24));
+    let first = (det.run(&d1).unwrap(), loc.run(&l1).unwrap());
+    for _ in 0..3 {
+        loc.run(&l2).unwrap();
+        det.run(&d2).unwrap();
+        let again = (det.run(&d1).unwrap(), loc.run(&l1).unwrap());
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&again.0), bits(&first.0));
+        assert_eq!(bits(&again.1), bits(&first.1));
+    }
+}
