@@ -277,6 +277,17 @@ fn a_time_reading_thermostat_merges_its_cousins_and_holds_simulations() {
             parents[c] += 1;
         }
     }
+    for n in &tree.nodes {
+        let mut c = n.children.clone();
+        c.sort_unstable();
+        c.dedup();
+        assert_eq!(
+            c.len(),
+            n.children.len(),
+            "node {} lists a child twice",
+            n.id
+        );
+    }
     for n in &tree.nodes[1..] {
         let first = n.parent.expect("a parent");
         assert!(tree.nodes[first].children.contains(&n.id));

@@ -448,7 +448,12 @@ impl Builder<'_> {
         q.k0 = q.k0.min(child.k0);
         q.window = end - q.k0;
         q.entry = q.window;
-        q.parents.extend(child.parents);
+        // Two runs of one parent may land in one cell: one edge each way.
+        for parent in child.parents {
+            if !q.parents.contains(&parent) {
+                q.parents.push(parent);
+            }
+        }
         q.depth = q.depth.max(child.depth);
         if let (Some(t), Some(c)) = (q.transition.as_mut(), child.transition) {
             t.time = [t.time[0].min(c.time[0]), t.time[1].max(c.time[1])];

@@ -27,7 +27,7 @@ impl Conv {
         node: &Node,
         w: &Tensor,
         b: Option<&Tensor>,
-        [c, _, _]: Chw,
+        [c, h, w_in]: Chw,
     ) -> Result<Conv, NetError> {
         let bad = |m: String| NetError(format!("{}: {m}", node.label()));
         let &[outputs, inputs, kh, kw] = w.dims.as_slice() else {
@@ -81,6 +81,15 @@ impl Conv {
             return Err(bad("strides must be positive".into()));
         }
         let pads = to_usize(ints("pads", vec![0; 4]), 4, "pads")?;
+        let padded = |n: usize, a: usize, b: usize| n.checked_add(a)?.checked_add(b);
+        match (padded(h, pads[0], pads[2]), padded(w_in, pads[1], pads[3])) {
+            (Some(ph), Some(pw)) if ph >= kh && pw >= kw => {}
+            _ => {
+                return Err(bad(format!(
+                    "a {kh}x{kw} kernel with pads {pads:?} does not fit the {h}x{w_in} input"
+                )))
+            }
+        }
         let bias = match b {
             Some(b) if b.data.len() == outputs => b.data.clone(),
             Some(b) => {
@@ -104,9 +113,8 @@ impl Conv {
 
     /// The output shape on inputs of `shape`.
     pub(crate) fn output_shape(&self, [_, h, w]: Chw) -> Chw {
-        let side = |n: usize, k: usize, lo: usize, hi: usize, s: usize| {
-            (n + lo + hi).saturating_sub(k) / s + 1
-        };
+        // `new` checked that the kernel fits in the padded input.
+        let side = |n: usize, k: usize, lo: usize, hi: usize, s: usize| (n + lo + hi - k) / s + 1;
         [
             self.outputs,
             side(
@@ -124,6 +132,13 @@ impl Conv {
                 self.stride[1],
             ),
         ]
+    }
+
+    /// How many values the columns of an input of `shape` take (`None` on overflow).
+    pub(crate) fn column_values(&self, [c, _, _]: Chw, [_, ho, wo]: Chw) -> Option<usize> {
+        [self.kernel[0], self.kernel[1], ho, wo]
+            .iter()
+            .try_fold(c, |a, &d| a.checked_mul(d))
     }
 
     /// Whether the input is its own column matrix (1x1 kernel, stride 1, no padding).
@@ -204,6 +219,10 @@ impl Conv {
                         let src = &plane[iy * w..][..w];
                         dst[..lo].fill(0.0);
                         dst[hi..].fill(0.0);
+                        if lo == hi {
+                            // No output column of this row reads inside the input.
+                            continue;
+                        }
                         let first = lo * sx + kx - left;
                         if sx == 1 {
                             dst[lo..hi].copy_from_slice(&src[first..first + (hi - lo)]);

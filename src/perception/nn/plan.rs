@@ -31,6 +31,9 @@ struct Step {
     output: usize,
 }
 
+/// Most values one tensor of a plan may hold (2^28 floats, 1 GiB).
+const MAX_VALUES: usize = 1 << 28;
+
 /// A model ready to run on inputs of one shape `[1, c, h, w]`.
 #[derive(Clone, Debug)]
 pub struct Plan {
@@ -67,7 +70,7 @@ impl Plan {
             shapes: Vec::new(),
             steps: Vec::new(),
         };
-        let input = c.define(input, [shape[1], shape[2], shape[3]]);
+        let input = c.define(input, [shape[1], shape[2], shape[3]])?;
         let mut k = 0;
         while k < model.nodes.len() {
             k += c.node(k)?;
@@ -102,8 +105,11 @@ impl Plan {
             )));
         }
         let mut pool = POOL.take();
-        pool.resize_with(self.shapes.len() + 1, Vec::new);
-        let (values, scratch) = pool.split_at_mut(self.shapes.len());
+        // Grown, never shrunk: another network's buffers stay for its next run.
+        if pool.len() < self.shapes.len() + 1 {
+            pool.resize_with(self.shapes.len() + 1, Vec::new);
+        }
+        let (scratch, values) = pool.split_at_mut(1);
         for s in &self.steps {
             let shape = self.shapes[s.output];
             let mut buffer = std::mem::take(&mut values[s.output]);
@@ -179,11 +185,18 @@ struct Compiler<'m> {
 }
 
 impl<'m> Compiler<'m> {
-    fn define(&mut self, name: &'m str, shape: Chw) -> usize {
+    /// A new slot for tensor `name` of `shape`: 1 to [`MAX_VALUES`] values.
+    fn define(&mut self, name: &'m str, shape: Chw) -> Result<usize, NetError> {
+        let len = shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d));
+        if !matches!(len, Some(1..=MAX_VALUES)) {
+            return Err(NetError(format!(
+                "tensor '{name}' would have shape {shape:?}: need 1 to {MAX_VALUES} values"
+            )));
+        }
         self.shapes.push(shape);
         let slot = self.shapes.len() - 1;
         self.slots.insert(name, slot);
-        slot
+        Ok(slot)
     }
 
     fn slot(&self, name: &str, what: &str) -> Result<usize, NetError> {
@@ -234,13 +247,16 @@ impl<'m> Compiler<'m> {
                 let mut conv = Conv::new(node, w, b, in_shape)?;
                 let shape = conv.output_shape(in_shape);
                 let (out, used): (&'m str, usize) = match model.nodes.get(k + 1) {
-                    Some(next) if next.op == "Relu" && next.inputs == node.outputs && next.outputs.len() == 1 && self.used_once(out_name) => {
+                    Some(next) if next.op == "Relu" && next.domain.is_empty() && next.inputs == node.outputs && next.outputs.len() == 1 && self.used_once(out_name) => {
                         conv.relu = true;
                         (&next.outputs[0], 2)
                     }
                     _ => (out_name, 1),
                 };
-                let slot = self.define(out, shape);
+                if conv.column_values(in_shape, shape).is_none_or(|n| n > MAX_VALUES) {
+                    return Err(NetError(format!("{}: its columns would exceed {MAX_VALUES} values", node.label())));
+                }
+                let slot = self.define(out, shape)?;
                 self.steps.push(Step { op: Op::Conv(conv), inputs: vec![first], output: slot });
                 return Ok(used);
             }
@@ -258,7 +274,7 @@ impl<'m> Compiler<'m> {
                 )))
             }
         };
-        let slot = self.define(out_name, shape);
+        let slot = self.define(out_name, shape)?;
         self.steps.push(Step {
             op,
             inputs,
@@ -342,10 +358,14 @@ impl<'m> Compiler<'m> {
                 )))
             }
         };
-        let (ho, wo) = (
-            (h as f64 * sy).floor() as usize,
-            (w as f64 * sx).floor() as usize,
-        );
+        let (ho, wo) = ((h as f64 * sy).floor(), (w as f64 * sx).floor());
+        if !(ho >= 1.0 && wo >= 1.0 && c as f64 * ho * wo <= MAX_VALUES as f64) {
+            return Err(NetError(format!(
+                "{}: scales give a {ho}x{wo} output (need 1 to {MAX_VALUES} values)",
+                node.label()
+            )));
+        }
+        let (ho, wo) = (ho as usize, wo as usize);
         let index = |n: usize, s: f64, len: usize| {
             (0..n)
                 .map(|o| ((o as f64 / s).floor() as usize).min(len - 1))

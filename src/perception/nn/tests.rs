@@ -313,3 +313,67 @@ fn two_networks_taking_turns_on_a_thread_give_the_same_bits() {
         assert_eq!(bits(&again.1), bits(&first.1));
     }
 }
+
+/// One convolution of `weights` dims `[o, i, kh, kw]` with `pads` and `strides`.
+fn one_conv(dims: [usize; 4], pads: [i64; 4], strides: [i64; 2]) -> Model {
+    let mut m = Model {
+        inputs: vec!["x".into()],
+        outputs: vec!["y".into()],
+        ..Default::default()
+    };
+    m.weights.insert("w".into(), weights(&dims, 31));
+    m.weights.insert("b".into(), weights(&dims[..1], 32));
+    m.nodes = vec![node(
+        "Conv",
+        &["x", "w", "b"],
+        "y",
+        vec![
+            attr_ints("kernel_shape", &[dims[2] as i64, dims[3] as i64]),
+            attr_ints("pads", &pads),
+            attr_ints("strides", &strides),
+        ],
+    )];
+    m
+}
+
+#[test]
+fn kernels_wider_than_the_input_and_long_strides_read_only_the_padding() {
+    // A 1-wide input: every kernel column but one falls in the padding.
+    for (dims, pads, strides, shape) in [
+        ([2, 1, 1, 5], [0, 2, 0, 2], [1, 1], [1, 3, 1]),
+        ([2, 1, 3, 3], [1, 1, 1, 1], [3, 3], [1, 4, 1]),
+        ([3, 2, 2, 4], [0, 3, 1, 0], [1, 2], [2, 3, 2]),
+    ] {
+        let m = one_conv(dims, pads, strides);
+        let plan = Plan::compile(&m, [1, shape[0], shape[1], shape[2]]).unwrap();
+        let x = input(shape.iter().product(), 33);
+        let err = worst(&plan.run(&x).unwrap(), &reference(&m, &x, shape));
+        assert!(
+            err < 1e-6,
+            "{dims:?} {pads:?} {strides:?}: relative error {err:e}"
+        );
+    }
+}
+
+#[test]
+fn outputs_that_would_be_empty_or_huge_are_errors_at_load_time() {
+    let e = Plan::compile(&one_conv([1, 1, 5, 5], [1, 1, 1, 1], [1, 1]), [1, 1, 2, 2])
+        .unwrap_err()
+        .0;
+    assert!(e.contains("does not fit"), "{e}");
+    let e = Plan::compile(
+        &one_conv([1, 1, 1, 1], [0, 0, i64::MAX, 0], [1, 1]),
+        [1, 1, 2, 2],
+    )
+    .unwrap_err()
+    .0;
+    assert!(e.contains("does not fit") || e.contains("values"), "{e}");
+    for scale in [0.1, f32::INFINITY, 1e30] {
+        let mut m = uneven();
+        m.weights.get_mut("s").unwrap().data = vec![1.0, 1.0, scale, 2.0];
+        let e = Plan::compile(&m, [1, 2, 7, 9]).unwrap_err().0;
+        assert!(e.contains("scales give"), "{scale}: {e}");
+    }
+    let e = Plan::compile(&uneven(), [1, 2, 0, 9]).unwrap_err().0;
+    assert!(e.contains("need 1 to"), "{e}");
+}
