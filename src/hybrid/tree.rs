@@ -26,6 +26,13 @@
 //! outside the requirement within the summed entry windows of the horizon
 //! counts as `unknown`, not `false`. This keeps entry-time uncertainty from
 //! turning into width at every switch (DroneRace's gates).
+//!
+//! **One-agent trees that are not time-abstract** cut hit runs into chunks
+//! on one grid of `max_window` absolute steps, and a child entering the
+//! same mode by the same transition in the same cell as a queued node is
+//! merged into it ([`Builder::enqueue`]: hull of the entry sets, joined
+//! window, several parents), so the children of cousins whose hit runs
+//! overlap do not multiply.
 //! Depth and node bounds keep the tree finite; hitting one makes the result
 //! `unknown`, never `safe`.
 
