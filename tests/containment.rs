@@ -239,7 +239,8 @@ fn a_thermostat_tree_grows_with_its_switches_and_holds_simulations() {
 /// keep the tree from multiplying at every switch (it reached the 500-node
 /// bound at 3.8 s and answered `unknown` before; with refinement it ran for
 /// more than ten minutes): it is proved in one partition, every simulation
-/// lies in the tubes, and a merged node is a child of each of its parents.
+/// lies in the tubes (the band's ends too, of DryVR's and of the sound
+/// method's merged trees), and a merged node is a child of each of its parents.
 #[test]
 fn a_time_reading_thermostat_merges_its_cousins_and_holds_simulations() {
     let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/thermostat.json");
@@ -295,6 +296,25 @@ fn a_time_reading_thermostat_merges_its_cousins_and_holds_simulations() {
     assert!(parents[1..].iter().all(|&k| k >= 1));
     assert!(parents.iter().any(|&k| k >= 2), "no node has two parents");
     assert_eq!(tree.transitions(), parents.iter().sum::<usize>());
+    // The band's two ends, and the sound method on the same merged tree.
+    let corners: Vec<_> = [19.9, 20.1]
+        .iter()
+        .map(|&t| versa::hybrid::simulate_run(&scn, &[vec![t]], 1))
+        .collect();
+    assert_eq!(runs_inside(&res, &corners, scn.dt()), 2);
+    let sound = verify(
+        &scn,
+        &VerifyOptions {
+            max_refinements: 0,
+            method: "sound".into(),
+            ..VerifyOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(sound.verdict, Verdict::Safe, "{}", sound.guarantee);
+    assert!(sound.partitions[0].tree.as_ref().unwrap().merged > 0);
+    assert_eq!(runs_inside(&sound, &sims.runs, scn.dt()), RUNS);
+    assert_eq!(runs_inside(&sound, &corners, scn.dt()), 2);
 }
 
 /// A run whose reset moves across it is still cut into chunks of
