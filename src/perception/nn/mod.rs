@@ -42,11 +42,6 @@ impl BuiltinNet {
             plan: Plan::compile(&model, shape)?,
         })
     }
-
-    /// The compiled plan.
-    pub fn plan(&self) -> &Plan {
-        &self.plan
-    }
 }
 
 impl Net for BuiltinNet {

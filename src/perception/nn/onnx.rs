@@ -22,8 +22,6 @@ pub struct Attribute {
     pub name: String,
     /// An integer value.
     pub int: Option<i64>,
-    /// A float value.
-    pub float: Option<f32>,
     /// A string value.
     pub string: Option<String>,
     /// A list of integers.
@@ -144,7 +142,6 @@ fn attribute(b: &[u8]) -> Result<Attribute, NetError> {
     for f in fields(b, "attribute") {
         match f? {
             (1, v) => a.name = v.string("attribute name")?,
-            (2, v) => a.float = Some(v.float("attribute f")?),
             (3, v) => a.int = Some(v.int("attribute i")?),
             (4, v) => a.string = Some(v.string("attribute s")?),
             (8, v) => v.ints("attribute ints", &mut a.ints)?,

@@ -62,14 +62,6 @@ impl<'a> Wire<'a> {
         }
         Ok(())
     }
-
-    /// The value as a 32-bit float.
-    pub(crate) fn float(self, what: &str) -> Result<f32, NetError> {
-        match self {
-            Wire::Fixed32(v) => Ok(f32::from_bits(v)),
-            _ => Err(malformed(what)),
-        }
-    }
 }
 
 /// Little-endian 32-bit floats (an ONNX tensor's `raw_data`).
@@ -179,7 +171,9 @@ mod tests {
         let got: Vec<_> = fields(&msg, "test").collect::<Result<_, _>>().unwrap();
         assert_eq!(got[0], (1, Wire::Varint(300)));
         assert_eq!(got[1].1.string("s").unwrap(), "hi");
-        assert_eq!(got[2].1.float("f").unwrap(), 1.5);
+        let mut floats = vec![];
+        got[2].1.floats("f", &mut floats).unwrap();
+        assert_eq!(floats, vec![1.5]);
         let mut ints = vec![];
         got[3].1.ints("i", &mut ints).unwrap();
         assert_eq!(ints, vec![1, 150]);
