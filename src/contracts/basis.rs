@@ -39,24 +39,6 @@ impl Basis {
             }
         }
     }
-
-    /// Sound enclosures of the features over the box `z` (squares use `powi`, so they stay ≥ 0).
-    pub fn features_interval(self, z: &[Interval]) -> Vec<Interval> {
-        let mut out = vec![Interval::point(1.0)];
-        out.extend_from_slice(z);
-        if self == Basis::Quadratic {
-            for i in 0..z.len() {
-                for j in i..z.len() {
-                    out.push(if i == j {
-                        z[i].powi(2)
-                    } else {
-                        Scalar::mul(z[i], z[j])
-                    });
-                }
-            }
-        }
-        out
-    }
 }
 
 /// A fitted model m(x) = Σ_k c_k φ_k((x − μ) / σ) over some state variables.
@@ -152,20 +134,35 @@ impl Model {
 
     /// The value at the state `x`.
     pub fn eval(&self, x: &[f64]) -> f64 {
-        // No allocation (this runs at every control step of every reach
-        // simulation); the terms are summed in feature order, as
-        // `eval_interval` sums their enclosures.
-        let z = |j: usize| (x[self.index[j]] - self.mean[j]) / self.scale[j];
+        // No allocation for up to `Z_ON_STACK` inputs (this runs at every
+        // control step of every reach simulation); the terms are summed in
+        // feature order, as `eval_interval` sums their enclosures.
+        const Z_ON_STACK: usize = 16;
         let k = self.index.len();
+        let z_of = |j: usize| (x[self.index[j]] - self.mean[j]) / self.scale[j];
+        if k > Z_ON_STACK {
+            let z: Vec<f64> = (0..k).map(z_of).collect();
+            return self.sum_terms(&z);
+        }
+        let mut z = [0.0; Z_ON_STACK];
+        for (j, zj) in z[..k].iter_mut().enumerate() {
+            *zj = z_of(j);
+        }
+        self.sum_terms(&z[..k])
+    }
+
+    /// The model's value at the standardised inputs `z`.
+    fn sum_terms(&self, z: &[f64]) -> f64 {
+        let k = z.len();
         let mut acc = 0.0 + self.coef[0];
-        for j in 0..k {
-            acc += z(j) * self.coef[1 + j];
+        for (zj, c) in z.iter().zip(&self.coef[1..]) {
+            acc += zj * c;
         }
         if self.basis == Basis::Quadratic {
             let mut c = 1 + k;
             for i in 0..k {
                 for j in i..k {
-                    acc += z(i) * z(j) * self.coef[c];
+                    acc += z[i] * z[j] * self.coef[c];
                     c += 1;
                 }
             }
@@ -175,22 +172,54 @@ impl Model {
 
     /// A sound enclosure of the values over the box `x` (outward-rounded interval arithmetic).
     pub fn eval_interval(&self, x: &[Interval]) -> Interval {
-        let z: Vec<Interval> = self
-            .index
-            .iter()
-            .zip(&self.mean)
-            .zip(&self.scale)
-            .map(|((&i, &m), &s)| {
-                Scalar::div(Scalar::sub(x[i], Interval::point(m)), Interval::point(s))
-            })
-            .collect();
-        self.basis
-            .features_interval(&z)
-            .iter()
-            .zip(&self.coef)
-            .fold(Interval::point(0.0), |acc, (f, &c)| {
-                Scalar::add(acc, Scalar::mul(*f, Interval::point(c)))
-            })
+        // The features in the order of `Basis::features`, summed as they
+        // come (squares by `powi`, so they stay >= 0): no allocation for up
+        // to `Z_ON_STACK` inputs.
+        const Z_ON_STACK: usize = 16;
+        let k = self.index.len();
+        let z_of = |j: usize| {
+            let (m, s) = (
+                Interval::point(self.mean[j]),
+                Interval::point(self.scale[j]),
+            );
+            Scalar::div(Scalar::sub(x[self.index[j]], m), s)
+        };
+        if k > Z_ON_STACK {
+            let z: Vec<Interval> = (0..k).map(z_of).collect();
+            return self.sum_interval_terms(&z);
+        }
+        let mut z = [Interval::point(0.0); Z_ON_STACK];
+        for (j, zj) in z[..k].iter_mut().enumerate() {
+            *zj = z_of(j);
+        }
+        self.sum_interval_terms(&z[..k])
+    }
+
+    /// [`Model::eval_interval`] at the standardised inputs `z`.
+    fn sum_interval_terms(&self, z: &[Interval]) -> Interval {
+        let mut coef = self.coef.iter();
+        let mut acc = Interval::point(0.0);
+        let mut add = |f: Interval| {
+            if let Some(&c) = coef.next() {
+                acc = Scalar::add(acc, Scalar::mul(f, Interval::point(c)));
+            }
+        };
+        add(Interval::point(1.0));
+        for &zj in z {
+            add(zj);
+        }
+        if self.basis == Basis::Quadratic {
+            for i in 0..z.len() {
+                for j in i..z.len() {
+                    add(if i == j {
+                        z[i].powi(2)
+                    } else {
+                        Scalar::mul(z[i], z[j])
+                    });
+                }
+            }
+        }
+        acc
     }
 
     /// The value over any number type (affine forms keep the dependency on
@@ -224,5 +253,55 @@ impl Model {
     /// Add `c` to the model's constant term.
     pub(crate) fn shift(&mut self, c: f64) {
         self.coef[0] += c;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A model over `k` inputs of a state of `k + 2` values, with fixed coefficients.
+    fn model(basis: Basis, k: usize) -> Model {
+        Model {
+            basis,
+            inputs: (0..k).map(|j| format!("x{j}")).collect(),
+            index: (0..k).map(|j| (j * 7 + 1) % (k + 2)).collect(),
+            mean: (0..k).map(|j| 0.3 * j as f64 - 1.0).collect(),
+            scale: (0..k).map(|j| 0.5 + j as f64).collect(),
+            coef: (0..basis.count(k))
+                .map(|c| ((c * 37 % 11) as f64 - 5.0) / 3.0)
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn the_value_is_the_features_dotted_with_the_coefficients_bit_for_bit() {
+        // Up to 16 inputs on the stack, more on the heap: both paths.
+        for basis in [Basis::Linear, Basis::Quadratic] {
+            for k in [1, 3, 16, 17] {
+                let m = model(basis, k);
+                let x: Vec<f64> = (0..k + 2).map(|i| (i as f64 * 1.3).sin() * 4.0).collect();
+                let z: Vec<f64> = (0..k)
+                    .map(|j| (x[m.index[j]] - m.mean[j]) / m.scale[j])
+                    .collect();
+                let mut f = Vec::new();
+                basis.features(&z, &mut f);
+                let want = f.iter().zip(&m.coef).fold(0.0, |acc, (f, c)| acc + f * c);
+                assert_eq!(m.eval(&x).to_bits(), want.to_bits(), "{basis:?} k {k}");
+                // The enclosure over a box around x holds the value at x and nearby.
+                let b: Vec<Interval> = x
+                    .iter()
+                    .map(|&v| Interval::raw(v - 0.01, v + 0.01))
+                    .collect();
+                let e = m.eval_interval(&b);
+                let p: Vec<Interval> = x.iter().map(|&v| Interval::point(v)).collect();
+                let ep = m.eval_interval(&p);
+                for y in [&x, &x.iter().map(|v| v + 0.01).collect::<Vec<_>>()] {
+                    let v = m.eval(y);
+                    assert!(e.lo <= v && v <= e.hi, "{basis:?} k {k}: {v} not in {e:?}");
+                }
+                assert!(ep.lo <= want && want <= ep.hi && ep.width() < 1e-12 * (1.0 + want.abs()));
+            }
+        }
     }
 }

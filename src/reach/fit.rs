@@ -53,6 +53,8 @@ pub(super) fn fit(
 pub(super) struct FitStream<'p> {
     plan: &'p SamplePlan,
     radii: Vec<f64>,
+    /// The pairs of samples of the pairwise estimate, for every block.
+    pairing: dryvr::Pairing,
     n: usize,
     k0: usize,
     dt: f64,
@@ -82,9 +84,13 @@ impl<'p> FitStream<'p> {
         instants: usize,
     ) -> FitStream<'p> {
         let room = instants * n;
+        let radii = init.radius();
+        let starts: Vec<&[f64]> = plan.points.iter().map(Vec::as_slice).collect();
+        let pairing = dryvr::Pairing::new(&starts, &radii, &plan.axis_pairs, &plan.designed);
         FitStream {
             plan,
-            radii: init.radius(),
+            radii,
+            pairing,
             n,
             k0,
             dt,
@@ -138,13 +144,11 @@ impl<'p> FitStream<'p> {
         } else {
             block
         };
-        let starts: Vec<&[f64]> = self.plan.points.iter().map(Vec::as_slice).collect();
         let raw = dryvr::raw_bloat(
             used,
             n,
             n,
-            &starts,
-            &self.radii,
+            &self.pairing,
             &self.plan.axis_pairs,
             &self.plan.designed,
             self.instants == 0,

@@ -3,15 +3,10 @@
 //! tube boxes.
 
 use super::options::{Bloat, DryvrOptions};
+use super::pairing::{rho, Pairing};
 use super::plan::Designed;
 
 const SENS_FLOOR: f64 = 1e-6;
-const DIST_EPS: f64 = 1e-10;
-
-/// Above this many sample traces, the pairwise estimate only uses pairs with
-/// at least one non-axis sample (the axis samples' coupling is covered by the
-/// sensitivity-matrix estimate); below it, every pair.
-pub const ALL_PAIRS_LIMIT: usize = 64;
 
 /// The bloat `df` (flat, `steps × n_out`) of the first `n_out` dimensions,
 /// from sampled traces (each flat with `n` values per step, trace 0 the centre).
@@ -71,7 +66,8 @@ pub fn bloat_designed(
     designed: &Designed,
     opts: &DryvrOptions,
 ) -> Vec<f64> {
-    let mut df = raw_bloat(traces, n, n_out, starts, radii, axis_pairs, designed, true);
+    let pairing = Pairing::new(starts, radii, axis_pairs, designed);
+    let mut df = raw_bloat(traces, n, n_out, &pairing, axis_pairs, designed, true);
     finish_bloat(&mut df, n_out, radii, opts);
     df
 }
@@ -80,16 +76,14 @@ pub fn bloat_designed(
 /// the fit over time and the factor ([`finish_bloat`]): the estimates at
 /// the instants of one block of rows (`traces`, each flat with `n` values
 /// per instant; `at_start`: the block's first row is the initial instant,
-/// whose value `finish_bloat` sets). Every value depends on its own instant
-/// only, so blocks of a long horizon give, concatenated, what the whole
-/// traces give.
-#[allow(clippy::too_many_arguments)]
+/// whose value `finish_bloat` sets), over the samples' `pairing`. Every
+/// value depends on its own instant only, so blocks of a long horizon give,
+/// concatenated, what the whole traces give.
 pub(crate) fn raw_bloat(
     traces: &[Vec<f64>],
     n: usize,
     n_out: usize,
-    starts: &[&[f64]],
-    radii: &[f64],
+    pairing: &Pairing,
     axis_pairs: &[(usize, usize, usize)],
     designed: &Designed,
     at_start: bool,
@@ -101,32 +95,12 @@ pub(crate) fn raw_bloat(
         steps: traces[0].len() / n,
         first: usize::from(at_start),
     };
-    let rho = rho(radii);
-    let is_axis: Vec<bool> = {
-        let mut v = vec![false; traces.len()];
-        for &(_, p, m) in axis_pairs {
-            v[p] = true;
-            v[m] = true;
-        }
-        v
-    };
-    let is_designed: Vec<bool> = (0..traces.len()).map(|i| designed.contains(i)).collect();
-    let any_designed = is_designed.iter().any(|&d| d);
-    let state_axis = axis_pairs
-        .iter()
-        .any(|&(d, ..)| !any_designed || d < designed.state_dims);
-    // The pairwise estimate over the samples that are not designed, when it
-    // stands in for the state's sensitivity.
-    let (mut df, plain) = s.pairwise(
-        starts,
-        &rho,
-        &is_axis,
-        &is_designed,
-        any_designed && !state_axis,
-    );
+    // The pairwise estimate; over the samples that are not designed too,
+    // when that stands in for the state's sensitivity.
+    let (mut df, plain) = s.pairwise(pairing, pairing.any_designed && !pairing.state_axis);
     // Sensitivity-matrix estimate: half the spread of each axis pair, summed
     // (state axes and error axes apart when error sequences are designed).
-    if !any_designed {
+    if !pairing.any_designed {
         if !axis_pairs.is_empty() {
             let sum = s.half_spread(&mut axis_pairs.iter().map(|&(_, p, m)| (p, m)));
             for (d, s) in df.iter_mut().zip(&sum) {
@@ -156,14 +130,6 @@ pub(crate) fn finish_bloat(df: &mut [f64], n_out: usize, radii: &[f64], opts: &D
     }
 }
 
-/// The initial radii with zeros replaced by 1 (a zero-width dimension is bloated in absolute units).
-fn rho(radii: &[f64]) -> Vec<f64> {
-    radii
-        .iter()
-        .map(|&r| if r > 0.0 { r } else { 1.0 })
-        .collect()
-}
-
 /// Sampled traces (or one block of their rows), each flat with `n` values
 /// per step over `steps` steps, of which the bloat covers the first `n_out`;
 /// trace 0 is the centre.
@@ -183,47 +149,16 @@ impl Samples<'_> {
         &self.traces[t][k * self.n..k * self.n + self.n_out]
     }
 
-    /// The pairwise estimate `df` (flat, `steps × n_out`) over the pairs
-    /// that count: not two axis samples among many traces, not two designed
-    /// sequences (their effect is in the superposition term). With `plain`,
-    /// also the estimate over the pairs of samples that are not designed.
-    fn pairwise(
-        &self,
-        starts: &[&[f64]],
-        rho: &[f64],
-        is_axis: &[bool],
-        is_designed: &[bool],
-        plain: bool,
-    ) -> (Vec<f64>, Option<Vec<f64>>) {
+    /// The pairwise estimate `df` (flat, `steps × n_out`) over the pairs of
+    /// `pairing`; with `plain`, also the estimate over its pairs of samples
+    /// that are not designed.
+    fn pairwise(&self, pairing: &Pairing, plain: bool) -> (Vec<f64>, Option<Vec<f64>>) {
         let (steps, n_out) = (self.steps, self.n_out);
         let mut df = vec![0.0; steps * n_out];
         let mut plain = plain.then(|| vec![0.0; steps * n_out]);
-        let count = self.traces.len();
-        let all_pairs = count <= ALL_PAIRS_LIMIT;
-        for a in 0..count {
-            for b in a + 1..count {
-                if !all_pairs && is_axis[a] && is_axis[b] {
-                    continue;
-                }
-                if is_designed[a] && is_designed[b] {
-                    continue;
-                }
-                let both_plain = !is_designed[a] && !is_designed[b];
-                let cheb = starts[a]
-                    .iter()
-                    .zip(starts[b])
-                    .zip(rho)
-                    .map(|((xa, xb), r)| (xa - xb).abs() / r)
-                    .fold(0.0, f64::max)
-                    + DIST_EPS;
-                let inv = 1.0 / cheb;
-                let pl = if both_plain {
-                    plain.as_deref_mut()
-                } else {
-                    None
-                };
-                self.raise_by_pair(a, b, inv, &mut df, pl);
-            }
+        for p in &pairing.pairs {
+            let pl = if p.plain { plain.as_deref_mut() } else { None };
+            self.raise_by_pair(p.a, p.b, p.inv, &mut df, pl);
         }
         (df, plain)
     }

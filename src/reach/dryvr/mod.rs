@@ -22,9 +22,12 @@
 
 mod bloat;
 mod options;
+mod pairing;
 mod plan;
 
-pub use bloat::{bloat, bloat_designed, bloat_from, boxes, end_box, ALL_PAIRS_LIMIT};
+pub use bloat::{bloat, bloat_designed, bloat_from, boxes, end_box};
 pub(crate) use bloat::{finish_bloat, hull_boxes, hull_end, raw_bloat, trace_hulls, TraceHulls};
 pub use options::{Bloat, DryvrOptions, MAX_RANDOM_SAMPLES};
+pub(crate) use pairing::Pairing;
+pub use pairing::ALL_PAIRS_LIMIT;
 pub use plan::{sample_plan, Designed, SamplePlan};

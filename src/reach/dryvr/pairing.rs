@@ -1,0 +1,250 @@
+//! Which pairs of samples the pairwise estimate runs over, and their
+//! weights, computed once per fit and cheaply.
+//!
+//! A pair's weight is `1 / (‖(x_a(0) − x_b(0)) ⊘ ρ‖_∞ + ε)`. Most samples
+//! differ from the centre in a few coordinates only (an axis sample in one,
+//! a designed error sequence in its errors), while a set-valued tube's
+//! initial points have a hundred or more coordinates (the state and an
+//! error per observed dimension and control instant). So each sample keeps
+//! where it differs from the centre and by how much, and the distance of a
+//! pair is taken over those coordinates: the coordinates where only one
+//! sample differs from the centre contribute that sample's own difference,
+//! which is the same number the dense loop computes, and the largest of
+//! those is read from a list sorted once. The weights are those of the
+//! dense loop, bit for bit.
+
+use super::plan::Designed;
+
+/// Above this many sample traces, the pairwise estimate only uses pairs with
+/// at least one non-axis sample (the axis samples' coupling is covered by the
+/// sensitivity-matrix estimate); below it, every pair.
+pub const ALL_PAIRS_LIMIT: usize = 64;
+
+/// Added to every pair's distance, so identical starts get a finite weight.
+const DIST_EPS: f64 = 1e-10;
+
+/// Above this many differing coordinates in the sparser sample of a pair,
+/// the distance is taken by the dense loop.
+const SPARSE_LIMIT: usize = 8;
+
+/// One pair of samples and its weight `1 / (‖(x_a(0) − x_b(0)) ⊘ ρ‖_∞ + ε)`.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Pair {
+    /// The first sample.
+    pub a: usize,
+    /// The second sample.
+    pub b: usize,
+    /// The weight of their difference.
+    pub inv: f64,
+    /// Whether neither sample is designed (the pair counts towards the plain estimate).
+    pub plain: bool,
+}
+
+/// The pairs of samples the pairwise estimate runs over and their weights:
+/// not two axis samples among many traces, not two designed sequences
+/// (their effect is in the superposition term). It depends on the initial
+/// points only, so one serves every block of rows of a fit.
+pub(crate) struct Pairing {
+    /// The pairs, the centre's first.
+    pub(super) pairs: Vec<Pair>,
+    /// Whether error sequences are designed.
+    pub(super) any_designed: bool,
+    /// Whether some axis pair is of a state dimension (or nothing is designed).
+    pub(super) state_axis: bool,
+}
+
+impl Pairing {
+    /// The pairing of samples starting at `starts` (one value per entry of
+    /// `radii`; `starts[0]` the centre).
+    pub fn new(
+        starts: &[&[f64]],
+        radii: &[f64],
+        axis_pairs: &[(usize, usize, usize)],
+        designed: &Designed,
+    ) -> Pairing {
+        let count = starts.len();
+        let mut is_axis = vec![false; count];
+        for &(_, p, m) in axis_pairs {
+            is_axis[p] = true;
+            is_axis[m] = true;
+        }
+        let is_designed: Vec<bool> = (0..count).map(|i| designed.contains(i)).collect();
+        let any_designed = is_designed.iter().any(|&d| d);
+        let state_axis = axis_pairs
+            .iter()
+            .any(|&(d, ..)| !any_designed || d < designed.state_dims);
+        let all_pairs = count <= ALL_PAIRS_LIMIT;
+        let rho = rho(radii);
+        let offsets: Vec<Offset> = starts
+            .iter()
+            .map(|s| Offset::new(s, starts[0], &rho))
+            .collect();
+        let mut pairs = Vec::new();
+        for a in 0..count {
+            for b in a + 1..count {
+                if (!all_pairs && is_axis[a] && is_axis[b]) || (is_designed[a] && is_designed[b]) {
+                    continue;
+                }
+                let cheb = distance(starts, &offsets, &rho, a, b) + DIST_EPS;
+                pairs.push(Pair {
+                    a,
+                    b,
+                    inv: 1.0 / cheb,
+                    plain: !is_designed[a] && !is_designed[b],
+                });
+            }
+        }
+        Pairing {
+            pairs,
+            any_designed,
+            state_axis,
+        }
+    }
+}
+
+/// The initial radii with zeros replaced by 1 (a zero-width dimension is bloated in absolute units).
+pub(super) fn rho(radii: &[f64]) -> Vec<f64> {
+    radii
+        .iter()
+        .map(|&r| if r > 0.0 { r } else { 1.0 })
+        .collect()
+}
+
+/// One term of the scaled distance: `|x − y| / r`.
+fn term(x: f64, y: f64, r: f64) -> f64 {
+    (x - y).abs() / r
+}
+
+/// The scaled distance of samples `a` and `b`, `max_k |a_k − b_k| / ρ_k`
+/// (terms that are not numbers left out, as `f64::max` does).
+fn distance(starts: &[&[f64]], offsets: &[Offset], rho: &[f64], a: usize, b: usize) -> f64 {
+    let (sa, sb) = (&offsets[a], &offsets[b]);
+    let (sparse, dense, xs, xd) = if sa.support.len() <= sb.support.len() {
+        (sa, sb, starts[a], starts[b])
+    } else {
+        (sb, sa, starts[b], starts[a])
+    };
+    if sparse.support.len() > SPARSE_LIMIT {
+        return starts[a]
+            .iter()
+            .zip(starts[b])
+            .zip(rho)
+            .map(|((&x, &y), &r)| term(x, y, r))
+            .fold(0.0, f64::max);
+    }
+    let mut m = 0.0_f64;
+    // Where the sparser one differs from the centre: both differ (the
+    // term itself) or only it does (its own difference).
+    for (i, &k) in sparse.support.iter().enumerate() {
+        m = m.max(if dense.differs[k] {
+            term(xs[k], xd[k], rho[k])
+        } else {
+            sparse.terms[i]
+        });
+    }
+    // Where only the other differs: the largest of its own differences
+    // outside the sparser one's coordinates.
+    if let Some(&i) = dense
+        .order
+        .iter()
+        .find(|&&i| !sparse.differs[dense.support[i as usize]])
+    {
+        m = m.max(dense.terms[i as usize]);
+    }
+    m
+}
+
+/// Where one sample's start differs from the centre's, and by how much.
+struct Offset {
+    /// The coordinates where it differs, ascending.
+    support: Vec<usize>,
+    /// Whether it differs, coordinate by coordinate.
+    differs: Vec<bool>,
+    /// `|x_k − c_k| / ρ_k` at each coordinate of `support`.
+    terms: Vec<f64>,
+    /// Positions in `support` of the `SPARSE_LIMIT + 1` largest terms, largest
+    /// first (terms that are not numbers left out): a sparser partner
+    /// differs in at most `SPARSE_LIMIT` coordinates, so one of these is the
+    /// largest outside them.
+    order: Vec<u32>,
+}
+
+impl Offset {
+    fn new(x: &[f64], centre: &[f64], rho: &[f64]) -> Offset {
+        let differs: Vec<bool> = x.iter().zip(centre).map(|(a, c)| a != c).collect();
+        let support: Vec<usize> = (0..x.len()).filter(|&k| differs[k]).collect();
+        let terms: Vec<f64> = support
+            .iter()
+            .map(|&k| term(x[k], centre[k], rho[k]))
+            .collect();
+        let mut order: Vec<u32> = Vec::with_capacity(SPARSE_LIMIT + 2);
+        for (i, t) in terms.iter().enumerate() {
+            if t.is_nan()
+                || (order.len() > SPARSE_LIMIT && *t <= terms[order[SPARSE_LIMIT] as usize])
+            {
+                continue;
+            }
+            // Insert after the terms at least as large (ties keep their order).
+            let at = order.partition_point(|&j| terms[j as usize] >= *t);
+            order.insert(at, i as u32);
+            order.truncate(SPARSE_LIMIT + 1);
+        }
+        Offset {
+            support,
+            differs,
+            terms,
+            order,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng as _;
+
+    /// The dense loop the sparse distance must equal.
+    fn dense(x: &[f64], y: &[f64], rho: &[f64]) -> f64 {
+        x.iter()
+            .zip(y)
+            .zip(rho)
+            .map(|((&x, &y), &r)| term(x, y, r))
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn sparse_distances_are_the_dense_ones_bit_for_bit() {
+        let mut rng = crate::geom::rng_for(11, 0);
+        let dims = 40;
+        let centre: Vec<f64> = (0..dims).map(|k| 100.0 * (k as f64).sin()).collect();
+        let rho: Vec<f64> = (0..dims)
+            .map(|k| if k % 7 == 0 { 1.0 } else { 0.01 + k as f64 })
+            .collect();
+        // The centre, samples differing in 1, 2, 5, 9 coordinates (some
+        // shared), dense ones, one with a coordinate that is not a number.
+        let mut points = vec![centre.clone()];
+        for _ in 0..60 {
+            let mut p = centre.clone();
+            let k: usize = [1, 1, 2, 5, 9, dims][rng.random_range(0..6)];
+            for _ in 0..k {
+                let i = rng.random_range(0..dims.min(12));
+                p[i] = centre[i] + rng.random_range(-3.0..3.0) * rho[i];
+            }
+            points.push(p);
+        }
+        points[5][3] = f64::NAN;
+        points[6][3] = -0.0;
+        let starts: Vec<&[f64]> = points.iter().map(Vec::as_slice).collect();
+        let offsets: Vec<Offset> = starts
+            .iter()
+            .map(|s| Offset::new(s, &centre, &rho))
+            .collect();
+        for a in 0..points.len() {
+            for b in 0..points.len() {
+                let got = distance(&starts, &offsets, &rho, a, b);
+                let want = dense(starts[a], starts[b], &rho);
+                assert_eq!(got.to_bits(), want.to_bits(), "{a} {b}: {got} {want}");
+            }
+        }
+    }
+}
