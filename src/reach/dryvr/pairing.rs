@@ -125,12 +125,7 @@ fn distance(starts: &[&[f64]], offsets: &[Offset], rho: &[f64], a: usize, b: usi
         (sb, sa, starts[b], starts[a])
     };
     if sparse.support.len() > SPARSE_LIMIT {
-        return starts[a]
-            .iter()
-            .zip(starts[b])
-            .zip(rho)
-            .map(|((&x, &y), &r)| term(x, y, r))
-            .fold(0.0, f64::max);
+        return dense_distance(starts[a], starts[b], rho);
     }
     let mut m = 0.0_f64;
     // Where the sparser one differs from the centre: both differ (the
@@ -152,6 +147,30 @@ fn distance(starts: &[&[f64]], offsets: &[Offset], rho: &[f64], a: usize, b: usi
         m = m.max(dense.terms[i as usize]);
     }
     m
+}
+
+/// `max_k |x_k − y_k| / ρ_k` over every coordinate, in four independent
+/// running maxima so that the loop vectorises (the maximum is exact, so
+/// their order does not matter; a term that is not a number never wins, as
+/// with `f64::max`).
+fn dense_distance(x: &[f64], y: &[f64], rho: &[f64]) -> f64 {
+    const W: usize = 4;
+    let pick = |m: f64, q: f64| if q > m { q } else { m };
+    let mut m = [0.0_f64; W];
+    let (xs, ys, rs) = (x.chunks_exact(W), y.chunks_exact(W), rho.chunks_exact(W));
+    let tail = (xs
+        .remainder()
+        .iter()
+        .zip(ys.remainder())
+        .zip(rs.remainder()))
+    .map(|((&x, &y), &r)| term(x, y, r))
+    .fold(0.0, pick);
+    for ((x, y), r) in xs.zip(ys).zip(rs) {
+        for i in 0..W {
+            m[i] = pick(m[i], term(x[i], y[i], r[i]));
+        }
+    }
+    m.into_iter().fold(tail, pick)
 }
 
 /// Where one sample's start differs from the centre's, and by how much.
@@ -213,6 +232,34 @@ mod tests {
     }
 
     #[test]
+    fn the_dense_distance_is_the_dense_loop_bit_for_bit() {
+        // Quotients a few ulps apart, tiny, huge, zero, infinite and
+        // not-a-number differences, every length (the four running maxima
+        // and the tail).
+        let mut rng = crate::geom::rng_for(12, 0);
+        let specials = [0.0, 1e-310, 1e300, f64::INFINITY, f64::NAN];
+        for case in 0..20_000 {
+            let n = 1 + (case * 7) % 61;
+            let rho: Vec<f64> = (0..n).map(|_| rng.random_range(0.1..3.0)).collect();
+            let base = rng.random_range(0.5..2.0);
+            let y = vec![0.0; n];
+            let x: Vec<f64> = (0..n)
+                .map(|k| {
+                    let ulps = rng.random_range(-4..=4) as f64;
+                    match rng.random_range(0..10) {
+                        0 => specials[rng.random_range(0..specials.len())],
+                        1..=5 => base * rho[k] * (1.0 + ulps * f64::EPSILON),
+                        _ => rng.random_range(-2.0..2.0),
+                    }
+                })
+                .collect();
+            let got = dense_distance(&x, &y, &rho);
+            let want = dense(&x, &y, &rho);
+            assert_eq!(got.to_bits(), want.to_bits(), "case {case}: {x:?} {rho:?}");
+        }
+    }
+
+    #[test]
     fn sparse_distances_are_the_dense_ones_bit_for_bit() {
         let mut rng = crate::geom::rng_for(11, 0);
         let dims = 40;
@@ -244,6 +291,11 @@ mod tests {
                 let got = distance(&starts, &offsets, &rho, a, b);
                 let want = dense(starts[a], starts[b], &rho);
                 assert_eq!(got.to_bits(), want.to_bits(), "{a} {b}: {got} {want}");
+                // Every length, so the four running maxima and the tail are all met.
+                let n = (a + b) % dims + 1;
+                let (x, y, r) = (&starts[a][..n], &starts[b][..n], &rho[..n]);
+                let got = dense_distance(x, y, r);
+                assert_eq!(got.to_bits(), dense(x, y, r).to_bits());
             }
         }
     }
