@@ -154,6 +154,9 @@ fn distance(starts: &[&[f64]], offsets: &[Offset], rho: &[f64], a: usize, b: usi
 /// their order does not matter; a term that is not a number never wins, as
 /// with `f64::max`).
 fn dense_distance(x: &[f64], y: &[f64], rho: &[f64]) -> f64 {
+    // The coordinates all three have, as a zip of them takes.
+    let len = x.len().min(y.len()).min(rho.len());
+    let (x, y, rho) = (&x[..len], &y[..len], &rho[..len]);
     const W: usize = 4;
     let pick = |m: f64, q: f64| if q > m { q } else { m };
     let mut m = [0.0_f64; W];
@@ -190,8 +193,9 @@ struct Offset {
 
 impl Offset {
     fn new(x: &[f64], centre: &[f64], rho: &[f64]) -> Offset {
-        let differs: Vec<bool> = x.iter().zip(centre).map(|(a, c)| a != c).collect();
-        let support: Vec<usize> = (0..x.len()).filter(|&k| differs[k]).collect();
+        let len = x.len().min(centre.len()).min(rho.len());
+        let differs: Vec<bool> = x[..len].iter().zip(centre).map(|(a, c)| a != c).collect();
+        let support: Vec<usize> = (0..len).filter(|&k| differs[k]).collect();
         let terms: Vec<f64> = support
             .iter()
             .map(|&k| term(x[k], centre[k], rho[k]))
