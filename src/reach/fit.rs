@@ -54,7 +54,7 @@ pub(super) struct FitStream<'p> {
     plan: &'p SamplePlan,
     radii: Vec<f64>,
     /// The pairs of samples of the pairwise estimate, for every block.
-    pairing: dryvr::Pairing,
+    pairing: dryvr::Pairing<'p>,
     n: usize,
     k0: usize,
     dt: f64,

@@ -66,7 +66,8 @@ pub fn bloat_designed(
     designed: &Designed,
     opts: &DryvrOptions,
 ) -> Vec<f64> {
-    let pairing = Pairing::new(starts, radii, axis_pairs, designed);
+    // One pairing per trace (as the loop over the traces it replaces).
+    let pairing = Pairing::new(&starts[..traces.len()], radii, axis_pairs, designed);
     let mut df = raw_bloat(traces, n, n_out, &pairing, axis_pairs, designed, true);
     finish_bloat(&mut df, n_out, radii, opts);
     df
@@ -156,10 +157,10 @@ impl Samples<'_> {
         let (steps, n_out) = (self.steps, self.n_out);
         let mut df = vec![0.0; steps * n_out];
         let mut plain = plain.then(|| vec![0.0; steps * n_out]);
-        for p in &pairing.pairs {
+        pairing.for_each(|p| {
             let pl = if p.plain { plain.as_deref_mut() } else { None };
             self.raise_by_pair(p.a, p.b, p.inv, &mut df, pl);
-        }
+        });
         (df, plain)
     }
 

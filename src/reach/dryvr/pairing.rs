@@ -40,28 +40,40 @@ pub(super) struct Pair {
     pub plain: bool,
 }
 
+/// Above this many pairs, the pairs and their weights are not kept but
+/// made again for each block of rows (32 bytes a pair: at most 32 MiB kept).
+const KEEP_PAIRS: usize = 1 << 20;
+
 /// The pairs of samples the pairwise estimate runs over and their weights:
 /// not two axis samples among many traces, not two designed sequences
 /// (their effect is in the superposition term). It depends on the initial
 /// points only, so one serves every block of rows of a fit.
-pub(crate) struct Pairing {
-    /// The pairs, the centre's first.
-    pub(super) pairs: Vec<Pair>,
+pub(crate) struct Pairing<'s> {
+    starts: Vec<&'s [f64]>,
+    offsets: Vec<Offset>,
+    rho: Vec<f64>,
+    is_axis: Vec<bool>,
+    is_designed: Vec<bool>,
+    /// Whether every start has one value per radius (else each distance is
+    /// the plain loop over the coordinates both starts and the radii have).
+    uniform: bool,
+    /// The pairs, the centre's first, when there are at most [`KEEP_PAIRS`].
+    kept: Option<Vec<Pair>>,
     /// Whether error sequences are designed.
     pub(super) any_designed: bool,
     /// Whether some axis pair is of a state dimension (or nothing is designed).
     pub(super) state_axis: bool,
 }
 
-impl Pairing {
+impl<'s> Pairing<'s> {
     /// The pairing of samples starting at `starts` (one value per entry of
     /// `radii`; `starts[0]` the centre).
     pub fn new(
-        starts: &[&[f64]],
+        starts: &[&'s [f64]],
         radii: &[f64],
         axis_pairs: &[(usize, usize, usize)],
         designed: &Designed,
-    ) -> Pairing {
+    ) -> Pairing<'s> {
         let count = starts.len();
         let mut is_axis = vec![false; count];
         for &(_, p, m) in axis_pairs {
@@ -73,31 +85,65 @@ impl Pairing {
         let state_axis = axis_pairs
             .iter()
             .any(|&(d, ..)| !any_designed || d < designed.state_dims);
-        let all_pairs = count <= ALL_PAIRS_LIMIT;
         let rho = rho(radii);
-        let offsets: Vec<Offset> = starts
-            .iter()
-            .map(|s| Offset::new(s, starts[0], &rho))
-            .collect();
-        let mut pairs = Vec::new();
-        for a in 0..count {
-            for b in a + 1..count {
-                if (!all_pairs && is_axis[a] && is_axis[b]) || (is_designed[a] && is_designed[b]) {
-                    continue;
-                }
-                let cheb = distance(starts, &offsets, &rho, a, b) + DIST_EPS;
-                pairs.push(Pair {
-                    a,
-                    b,
-                    inv: 1.0 / cheb,
-                    plain: !is_designed[a] && !is_designed[b],
-                });
-            }
-        }
-        Pairing {
-            pairs,
+        let uniform = starts.iter().all(|s| s.len() == rho.len());
+        let offsets: Vec<Offset> = if uniform {
+            starts
+                .iter()
+                .map(|s| Offset::new(s, starts[0], &rho))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let mut pairing = Pairing {
+            starts: starts.to_vec(),
+            offsets,
+            rho,
+            is_axis,
+            is_designed,
+            uniform,
+            kept: None,
             any_designed,
             state_axis,
+        };
+        if count * count.saturating_sub(1) / 2 <= KEEP_PAIRS {
+            let mut kept = Vec::new();
+            pairing.make_pairs(|p| kept.push(p));
+            pairing.kept = Some(kept);
+        }
+        pairing
+    }
+
+    /// Every pair, the centre's first (`a < b`, in order), to `f`.
+    pub(super) fn for_each(&self, mut f: impl FnMut(Pair)) {
+        match &self.kept {
+            Some(kept) => kept.iter().copied().for_each(f),
+            None => self.make_pairs(&mut f),
+        }
+    }
+
+    /// Make every pair and its weight, in order, for `f`.
+    fn make_pairs(&self, mut f: impl FnMut(Pair)) {
+        let count = self.starts.len();
+        let all_pairs = count <= ALL_PAIRS_LIMIT;
+        let (axis, designed) = (&self.is_axis, &self.is_designed);
+        for a in 0..count {
+            for b in a + 1..count {
+                if (!all_pairs && axis[a] && axis[b]) || (designed[a] && designed[b]) {
+                    continue;
+                }
+                let d = if self.uniform {
+                    distance(&self.starts, &self.offsets, &self.rho, a, b)
+                } else {
+                    dense_distance(self.starts[a], self.starts[b], &self.rho)
+                };
+                f(Pair {
+                    a,
+                    b,
+                    inv: 1.0 / (d + DIST_EPS),
+                    plain: !designed[a] && !designed[b],
+                });
+            }
         }
     }
 }
@@ -261,6 +307,55 @@ mod tests {
             let want = dense(&x, &y, &rho);
             assert_eq!(got.to_bits(), want.to_bits(), "case {case}: {x:?} {rho:?}");
         }
+    }
+
+    /// The pairs and weights of the loop [`Pairing`] replaces.
+    fn old_pairs(starts: &[&[f64]], radii: &[f64]) -> Vec<(usize, usize, u64)> {
+        let rho = rho(radii);
+        let mut v = Vec::new();
+        for a in 0..starts.len() {
+            for b in a + 1..starts.len() {
+                v.push((
+                    a,
+                    b,
+                    (1.0 / (dense(starts[a], starts[b], &rho) + DIST_EPS)).to_bits(),
+                ));
+            }
+        }
+        v
+    }
+
+    fn pairs_of(p: &Pairing) -> Vec<(usize, usize, u64)> {
+        let mut v = Vec::new();
+        p.for_each(|q| v.push((q.a, q.b, q.inv.to_bits())));
+        v
+    }
+
+    #[test]
+    fn many_samples_make_their_pairs_again_for_each_block_and_lengths_may_differ() {
+        // Over the pairs kept in memory: made again per block, the same pairs.
+        let mut rng = crate::geom::rng_for(13, 0);
+        let count = 1_500;
+        let points: Vec<Vec<f64>> = (0..count)
+            .map(|i| {
+                let mut p = vec![1.0, -2.0, 0.5];
+                if i > 0 {
+                    p[i % 3] += rng.random_range(-1.0..1.0);
+                }
+                p
+            })
+            .collect();
+        let starts: Vec<&[f64]> = points.iter().map(Vec::as_slice).collect();
+        let radii = [1.0, 0.0, 2.0];
+        let p = Pairing::new(&starts, &radii, &[], &Designed::default());
+        assert!(p.kept.is_none());
+        assert_eq!(pairs_of(&p), old_pairs(&starts, &radii));
+        // Starts of other lengths than the radii: the coordinates all have.
+        let (c, a, b) = ([0.0, 0.0], [0.0, 0.0, 5.0], [0.0, 0.0, 0.0]);
+        let starts: [&[f64]; 3] = [&c, &a, &b];
+        let radii = [1.0, 1.0, 1.0];
+        let p = Pairing::new(&starts, &radii, &[], &Designed::default());
+        assert_eq!(pairs_of(&p), old_pairs(&starts, &radii));
     }
 
     #[test]
