@@ -10,8 +10,9 @@
 //! pair is taken over those coordinates: the coordinates where only one
 //! sample differs from the centre contribute that sample's own difference,
 //! which is the same number the dense loop computes, and the largest of
-//! those is read from a list sorted once. The weights are those of the
-//! dense loop, bit for bit.
+//! those is read from a short list of each sample's largest terms, made
+//! once. Pairs of samples that both differ in many coordinates take the
+//! dense loop. The weights are those of the dense loop, bit for bit.
 
 use super::plan::Designed;
 
