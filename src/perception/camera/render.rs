@@ -267,9 +267,9 @@ impl Renderer<'_> {
         let mut p = pose.centre;
         p.z = 0.0;
         p.x += 6000.0;
-        let lit = light.shade(&far.material, &p, &Vector3::z(), &pose.centre);
+        let lit = light.shade(far.material(), &p, &Vector3::z(), &pose.centre);
         let c = light.haze().apply(lit, (pose.centre - p).norm());
-        render::fill_polygon(pix, view, pose, &far.vertices, c, false, NEAR);
+        render::fill_polygon(pix, view, pose, far.vertices(), c, false, NEAR);
     }
 }
 

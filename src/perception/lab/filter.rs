@@ -57,7 +57,7 @@ pub struct LabModel {
     pub options: FilterOptions,
     /// The room's colours that do not depend on the pose, under the nominal
     /// environment the particle views are rendered in.
-    nominal_room: Vec<Option<[f64; 3]>>,
+    nominal_room: Vec<Option<[u8; 3]>>,
 }
 
 impl LabModel {
@@ -103,17 +103,38 @@ impl LabModel {
 
     /// The view a particle predicts: rendered small, nominal environment, no noise.
     pub fn predict_view(&self, pose: &Pose) -> Vec<f32> {
+        shrink(&self.predicted_pixels(pose), 1)
+    }
+
+    /// The mean squared difference of the view at `pose` and the camera
+    /// image `observed`: `mse(&predict_view(pose), observed)`, the same
+    /// number, without the view's vector.
+    pub fn view_error(&self, pose: &Pose, observed: &[f32]) -> f64 {
+        let pix = self.predicted_pixels(pose);
+        // shrink(pix, 1)'s values, in its order.
+        let scale = 1.0 / 255.0f32;
+        let view = (pix.data().chunks_exact(4)).flat_map(|px| [px[0], px[1], px[2]]);
+        let s: f32 = (view.zip(observed))
+            .map(|(v, y)| {
+                let x = v as f32 * scale;
+                (x - y) * (x - y)
+            })
+            .sum();
+        s as f64 / (3 * pix.width() * pix.height()) as f64
+    }
+
+    /// The pixels of the view at `pose`.
+    fn predicted_pixels(&self, pose: &Pose) -> tiny_skia::Pixmap {
         let r = LabRenderer {
             scene: &self.scene,
             camera: self.small_camera(),
         };
-        let pix = r.render_with(
+        r.render_with(
             &drone_pose([pose[0], pose[1], pose[2]], pose[3]),
             &LabLighting::default(),
             None,
             Some(&self.nominal_room),
-        );
-        shrink(&pix, 1)
+        )
     }
 }
 
@@ -122,8 +143,9 @@ pub fn image_seed(pose: &Pose, light: &LabLighting) -> u64 {
     noise_seed(pose, &[light.fog, light.ambient])
 }
 
-/// Mean squared difference of two images.
-fn mse(a: &[f32], b: &[f32]) -> f64 {
+/// Mean squared difference of two images (what [`LabModel::view_error`] computes).
+#[cfg(test)]
+pub(super) fn mse(a: &[f32], b: &[f32]) -> f64 {
     let s: f32 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
     s as f64 / a.len() as f64
 }
@@ -191,7 +213,7 @@ impl ParticleFilter {
         let errors: Vec<f64> = self
             .particles
             .par_iter()
-            .map(|p| mse(&model.predict_view(p), observed))
+            .map(|p| model.view_error(p, observed))
             .collect();
         let best = errors.iter().copied().fold(f64::INFINITY, f64::min);
         let t = model.options.temperature;

@@ -216,3 +216,21 @@ fn the_room_colours_kept_for_the_particle_views_give_the_same_images() {
     };
     assert!(r.room_colours(&foggy).iter().all(Option::is_none));
 }
+
+#[test]
+fn a_particle_views_error_is_the_mean_squared_difference_of_its_view_bit_for_bit() {
+    let m = model();
+    let mut rng = crate::geom::rng_for(4, 0);
+    for (_, x) in reference_states().iter().step_by(5) {
+        let light = LabLighting {
+            fog: rand::Rng::random_range(&mut rng, 0.0..1.0),
+            ambient: rand::Rng::random_range(&mut rng, -1.0..0.0),
+        };
+        let truth = [x[0], x[4], x[8], x[10]];
+        let observed = m.observe(&truth, &light, image_seed(&truth, &light));
+        let pose = [x[0] + 0.05, x[4] - 0.03, x[8], x[10] + 0.02];
+        let direct = super::filter::mse(&m.predict_view(&pose), &observed);
+        assert!(direct > 0.0);
+        assert_eq!(m.view_error(&pose, &observed).to_bits(), direct.to_bits());
+    }
+}

@@ -129,7 +129,7 @@ impl LabRenderer<'_> {
     /// The room's colours that do not depend on the camera's pose under
     /// `light` ([`render::fixed_colours`]): given to [`render_with`](Self::render_with),
     /// they save shading those surfaces again in every view.
-    pub fn room_colours(&self, light: &LabLighting) -> Vec<Option<[f64; 3]>> {
+    pub fn room_colours(&self, light: &LabLighting) -> Vec<Option<[u8; 3]>> {
         let lights = LabLights {
             level: light.level(),
             lamps: &self.scene.lamps,
@@ -145,7 +145,7 @@ impl LabRenderer<'_> {
         pose: &CameraPose,
         light: &LabLighting,
         noise_seed: Option<u64>,
-        room_colours: Option<&[Option<[f64; 3]>]>,
+        room_colours: Option<&[Option<[u8; 3]>]>,
     ) -> Pixmap {
         let mut pix =
             Pixmap::new(self.camera.width, self.camera.height).expect("a non-empty image");
@@ -196,22 +196,28 @@ pub fn shrink(pix: &Pixmap, k: u32) -> Vec<f32> {
     }
     let stride = pix.width() as usize * 4;
     let scale = 1.0 / (255.0 * (k * k) as f32);
-    let mut out = vec![0.0f32; (w * h * 3) as usize];
-    for y in 0..h as usize {
-        for x in 0..w as usize {
-            let o = (y * w as usize + x) * 3;
-            for dy in 0..k as usize {
-                let row = (y * k as usize + dy) * stride;
-                for dx in 0..k as usize {
-                    let i = row + (x * k as usize + dx) * 4;
+    let (k, w) = (k as usize, w as usize);
+    let mut out = vec![0.0f32; w * h as usize * 3];
+    if out.is_empty() {
+        return out;
+    }
+    // Each block's sums in integers: below 2²⁴ (blocks of up to 256 × 256
+    // pixels) they are what summing in f32 gives, which is exact there.
+    let mut sums = vec![0u32; w * 3];
+    for (y, out_row) in out.chunks_exact_mut(w * 3).enumerate() {
+        sums.iter_mut().for_each(|s| *s = 0);
+        for dy in 0..k {
+            let row = &data[(y * k + dy) * stride..][..stride];
+            for (px, s) in row.chunks_exact(4 * k).zip(sums.chunks_exact_mut(3)) {
+                for p in px.chunks_exact(4) {
                     for c in 0..3 {
-                        out[o + c] += data[i + c] as f32;
+                        s[c] += p[c] as u32;
                     }
                 }
             }
-            for c in 0..3 {
-                out[o + c] *= scale;
-            }
+        }
+        for (o, s) in out_row.iter_mut().zip(&sums) {
+            *o = *s as f32 * scale;
         }
     }
     out

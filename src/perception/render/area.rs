@@ -9,15 +9,19 @@
 use nalgebra::Point2;
 use tiny_skia::Pixmap;
 
-use super::encoding::encode;
-
-/// `encoding::round_u8` for `v` in [0, 255] (a blend of two bytes), by a
-/// conversion to `i32`, one instruction where `u64`'s takes several.
+/// `encoding::round_u8` for `v` in [0, 255] (a blend of two bytes): from
+/// ½ on, `v + ½` is exact or rounds within its integer part (where it
+/// crosses a power of two, it does so at that integer), so its truncation
+/// rounds `v` half away from zero; below ½ the answer is 0 (`v + ½` would
+/// round 0.49999999999999994 up to 1).
 #[inline]
 fn round_byte(v: f64) -> u8 {
     debug_assert!((0.0..=255.0).contains(&v), "{v}");
-    let t = v as i32 as f64;
-    (if v - t >= 0.5 { t + 1.0 } else { t }) as i32 as u8
+    if v < 0.5 {
+        0
+    } else {
+        (v + 0.5) as i32 as u8
+    }
 }
 
 /// An accumulation buffer for one image size; reused polygon after polygon.
@@ -61,11 +65,37 @@ impl AreaFill {
     /// orientation; a pixel is the unit square from its corner), passed
     /// to `each(column, row, coverage)` row by row for the pixels of the
     /// polygon's bounding box whose coverage is positive. Coverage is the
-    /// absolute winding-weighted area, at most 1.
+    /// absolute winding-weighted area, at most 1. (The tests' reference:
+    /// [`fill`](Self::fill) sweeps the same sums over the image's rows.)
+    #[cfg(test)]
     pub fn cover(&mut self, pts: &[Point2<f64>], mut each: impl FnMut(usize, usize, f64)) {
+        let Some([r0, r1, c0, c1]) = self.accumulate(pts) else {
+            return;
+        };
+        let stride = self.width + 1;
+        for r in r0..r1 {
+            let row = &mut self.acc[r * stride..(r + 1) * stride];
+            let mut s = 0.0;
+            for (c, a) in row.iter_mut().enumerate().take(c1).skip(c0) {
+                s += *a;
+                *a = 0.0;
+                let cov = s.abs().min(1.0);
+                if cov > 0.0 {
+                    each(c, r, cov);
+                }
+            }
+            clear_outside(row, c0, c1);
+        }
+    }
+
+    /// Add the edges of the polygon `pts` to the buffer; the rows and
+    /// columns `[r0, r1, c0, c1]` of its bounding box in the image, `None`
+    /// when nothing was added (too few vertices, one not finite, or the box
+    /// off the image).
+    fn accumulate(&mut self, pts: &[Point2<f64>]) -> Option<[usize; 4]> {
         let n = pts.len();
         if n < 3 || pts.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
-            return;
+            return None;
         }
         let (w, h) = (self.width as f64, self.height as f64);
         let (mut x0, mut x1, mut y0, mut y1) = (
@@ -79,64 +109,57 @@ impl AreaFill {
             (y0, y1) = (y0.min(p.y), y1.max(p.y));
         }
         if x1 <= 0.0 || y1 <= 0.0 || x0 >= w || y0 >= h {
-            return;
+            return None;
         }
         for i in 0..n {
             self.edge(pts[i], pts[(i + 1) % n]);
         }
         // (Truncation is the floor of these non-negative values.)
-        let (r0, r1) = (
+        Some([
             y0.max(0.0) as usize,
             (y1.min(h).ceil() as usize).min(self.height),
-        );
-        let (c0, c1) = (
             x0.max(0.0) as usize,
             (x1.min(w).ceil() as usize).min(self.width),
-        );
-        let stride = self.width + 1;
-        for r in r0..r1 {
-            let row = &mut self.acc[r * stride..(r + 1) * stride];
-            let mut s = 0.0;
-            for (c, a) in row.iter_mut().enumerate().take(c1).skip(c0) {
-                s += *a;
-                *a = 0.0;
-                let cov = s.abs().min(1.0);
-                if cov > 0.0 {
-                    each(c, r, cov);
-                }
-            }
-            // What the edges left right of the box (sums to zero there).
-            row[c1..].iter_mut().for_each(|a| *a = 0.0);
-        }
+        ])
     }
 
-    /// Blend the polygon `pts` in the linear colour `c` into the opaque image
-    /// `pix` (of this buffer's size): each pixel moves towards the colour by
-    /// its coverage, as [`super::Raster::splat_within`]'s specks do.
-    pub fn fill(&mut self, pix: &mut Pixmap, pts: &[Point2<f64>], c: [f64; 3]) {
+    /// Blend the polygon `pts` in the encoded colour `bytes` (of a linear
+    /// colour, by `encoding::encode`) into the opaque image `pix` (of this
+    /// buffer's size): each pixel moves towards the colour by its coverage,
+    /// as [`super::Raster::splat_within`]'s specks do.
+    pub fn fill(&mut self, pix: &mut Pixmap, pts: &[Point2<f64>], bytes: [u8; 3]) {
         debug_assert_eq!(
             (pix.width() as usize, pix.height() as usize),
             (self.width, self.height)
         );
-        let bytes = c.map(encode);
+        let Some([r0, r1, c0, c1]) = self.accumulate(pts) else {
+            return;
+        };
         let enc = bytes.map(f64::from);
-        let stride = pix.width() as usize;
+        let (width, stride) = (self.width, self.width + 1);
         let data = pix.data_mut();
-        self.cover(pts, |x, y, cov| {
-            let i = 4 * (y * stride + x);
-            let px = &mut data[i..i + 3];
-            if cov >= 1.0 - 1e-9 {
-                // old + (e − old)·cov rounds to e: |e − old| <= 255, so it
-                // is within 3·10⁻⁷ of the integer e (the sums of a fully
-                // covered pixel's pieces can miss 1 by an ulp).
-                px.copy_from_slice(&bytes);
-                return;
+        for r in r0..r1 {
+            let row = &mut self.acc[r * stride..(r + 1) * stride];
+            let pixels = &mut data[4 * (r * width + c0)..4 * (r * width + c1)];
+            let mut s = 0.0;
+            for (a, px) in row[c0..c1].iter_mut().zip(pixels.chunks_exact_mut(4)) {
+                s += *a;
+                *a = 0.0;
+                let cov = s.abs().min(1.0);
+                if cov >= 1.0 - 1e-9 {
+                    // old + (e − old)·cov rounds to e: |e − old| <= 255, so it
+                    // is within 3·10⁻⁷ of the integer e (the sums of a fully
+                    // covered pixel's pieces can miss 1 by an ulp).
+                    px[..3].copy_from_slice(&bytes);
+                } else if cov > 0.0 {
+                    for (b, e) in px.iter_mut().zip(enc) {
+                        let old = *b as f64;
+                        *b = round_byte(old + (e - old) * cov);
+                    }
+                }
             }
-            for (b, e) in px.iter_mut().zip(enc) {
-                let old = *b as f64;
-                *b = round_byte(old + (e - old) * cov);
-            }
-        });
+            clear_outside(row, c0, c1);
+        }
     }
 
     /// Accumulate the edge `p → q`: for each row it crosses, the signed
@@ -223,6 +246,22 @@ impl AreaFill {
             c += 1;
         }
     }
+}
+
+/// Zero what the edges left in `row` outside the bounding box's columns
+/// `[c0, c1)`, which the sweep has zeroed: an edge's x between rows is
+/// interpolated, and may round an ulp past the box, into the column before
+/// `c0` or the two from `c1` on; what lies right of the image goes to the
+/// last value. Nothing else is written.
+fn clear_outside(row: &mut [f64], c0: usize, c1: usize) {
+    if c0 > 0 {
+        row[c0 - 1] = 0.0;
+    }
+    let last = row.len() - 1;
+    row[c1..(c1 + 2).min(last)]
+        .iter_mut()
+        .for_each(|a| *a = 0.0);
+    row[last] = 0.0;
 }
 
 #[cfg(test)]
@@ -389,6 +428,24 @@ mod tests {
         let mut rng = rng_for(5, 0);
         let mut vals: Vec<f64> = (0..=2550).map(|k| k as f64 / 10.0).collect();
         vals.extend([0.49999999999999994, 254.49999999999997, 255.0, 0.0]);
+        // Every half and power of two, and their neighbours a few ulps away.
+        let marks = (0..=510)
+            .map(|k| k as f64 / 2.0)
+            .chain((-60..8).map(|j| 2f64.powi(j)));
+        for m in marks.collect::<Vec<f64>>() {
+            let mut up = m;
+            let mut down = m;
+            for _ in 0..4 {
+                up = f64::from_bits(up.to_bits() + 1);
+                down = if down > 0.0 {
+                    f64::from_bits(down.to_bits() - 1)
+                } else {
+                    0.0
+                };
+                vals.extend([m, up, down]);
+            }
+        }
+        vals.retain(|v| (0.0..=255.0).contains(v));
         vals.extend((0..200_000).map(|_| rng.random_range(0.0..=255.0)));
         for v in vals {
             assert_eq!(round_byte(v), round_u8(v), "{v:e}");
@@ -406,11 +463,67 @@ mod tests {
             Point2::new(3.5, 3.0),
             Point2::new(1.0, 3.0),
         ];
-        f.fill(&mut pix, &quad, [1.0, 0.0, 1.0]);
+        f.fill(&mut pix, &quad, [255, 0, 255]);
         let px = |x: usize, y: usize| &pix.data()[4 * (y * 8 + x)..4 * (y * 8 + x) + 4];
         assert_eq!(px(1, 1), [255, 0, 255, 255]);
         assert_eq!(px(3, 2), [128, 0, 128, 255], "half covered: half way");
         assert_eq!(px(4, 2), [0, 0, 0, 255]);
         assert_eq!(px(0, 0), [0, 0, 0, 255]);
+    }
+
+    #[test]
+    fn filling_blends_each_pixel_by_the_coverage_and_leaves_the_buffer_clear() {
+        use crate::perception::render::encoding::round_u8;
+        let (w, h) = (40usize, 30usize);
+        let (mut f, mut reference) = (AreaFill::new(40, 30), AreaFill::new(40, 30));
+        let mut rng = rng_for(9, 0);
+        let mut pix = Pixmap::new(40, 30).expect("an image");
+        for px in pix.data_mut().chunks_exact_mut(4) {
+            px.copy_from_slice(&[rng.random(), rng.random(), rng.random(), 255]);
+        }
+        let (mut partial, mut full) = (0, 0);
+        for k in 0..400 {
+            let poly = convex(&mut rng, [0.3, 2.0, 8.0, 60.0][k % 4]);
+            let bytes: [u8; 3] = [rng.random(), rng.random(), rng.random()];
+            let before = pix.data().to_vec();
+            let cov = coverage(&mut reference, &poly);
+            f.fill(&mut pix, &poly, bytes);
+            for i in 0..w * h {
+                let (old, new) = (&before[4 * i..4 * i + 4], &pix.data()[4 * i..4 * i + 4]);
+                let c = cov[i];
+                let want: Vec<u8> = if c >= 1.0 - 1e-9 {
+                    full += 1;
+                    bytes.to_vec()
+                } else if c > 0.0 {
+                    partial += 1;
+                    (0..3)
+                        .map(|j| {
+                            let o = old[j] as f64;
+                            round_u8(o + (bytes[j] as f64 - o) * c)
+                        })
+                        .collect()
+                } else {
+                    old[..3].to_vec()
+                };
+                assert_eq!(&new[..3], &want[..], "polygon {k}, pixel {i}, coverage {c}");
+                assert_eq!(new[3], 255);
+            }
+        }
+        assert!(
+            partial > 1000 && full > 1000,
+            "{partial} partial, {full} full"
+        );
+        assert!(f.acc.iter().all(|&a| a == 0.0), "the buffer is left clear");
+        // Vertices on pixel borders, where an interpolated x may round past
+        // the bounding box: still nothing left behind.
+        for k in 0..2000 {
+            let poly: Vec<Point2<f64>> = convex(&mut rng, [2.0, 8.0, 60.0][k % 3])
+                .iter()
+                .map(|p| Point2::new((p.x * 2.0).round() / 2.0, p.y.round()))
+                .collect();
+            f.fill(&mut pix, &poly, [9, 99, 199]);
+            let left = f.acc.iter().filter(|&&a| a != 0.0).count();
+            assert_eq!(left, 0, "polygon {k}: {poly:?}");
+        }
     }
 }

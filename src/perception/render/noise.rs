@@ -30,11 +30,16 @@ pub fn add_noise(pix: &mut Pixmap, seed: u64) {
     let noise = |h: u64| ((h >> 33) % 9) as i16 - 4;
     let data = pix.data_mut();
     let mut blocks = data.chunks_exact_mut(4 * LANES / 3);
+    // A block's noise laid out as its bytes (alpha's 0), so the clamped sums
+    // are one loop over the block the compiler vectorises.
+    let mut laid = [0i16; 4 * LANES / 3];
     for block in &mut blocks {
         for (k, l) in lanes.iter_mut().enumerate() {
-            let b = &mut block[4 * (k / 3) + k % 3];
-            *b = (*b as i16 + noise(*l)).clamp(0, 255) as u8;
+            laid[4 * (k / 3) + k % 3] = noise(*l);
             *l = l.wrapping_mul(ja).wrapping_add(jc);
+        }
+        for (b, n) in block.iter_mut().zip(laid) {
+            *b = (*b as i16 + n).clamp(0, 255) as u8;
         }
     }
     for (k, b) in blocks

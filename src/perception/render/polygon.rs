@@ -30,18 +30,32 @@ impl Material {
 
 /// A flat, convex polygon in scene coordinates, one material, drawn in one
 /// colour shaded at its centre (tile large surfaces so light and fog vary).
+/// Its normal and centre are computed once, when it is made: a renderer asks
+/// for them for every polygon of every view.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Polygon {
-    /// Vertices, counter-clockwise seen from the side the normal points to.
-    pub vertices: Vec<Point3<f64>>,
-    /// Its material.
-    pub material: Material,
+    vertices: Vec<Point3<f64>>,
+    material: Material,
+    normal: Vector3<f64>,
+    centre: Point3<f64>,
+    radius: f64,
 }
 
 impl Polygon {
-    /// A polygon from its vertices.
+    /// A polygon from its vertices (counter-clockwise seen from the side
+    /// the normal points to).
     pub fn new(vertices: Vec<Point3<f64>>, material: Material) -> Polygon {
-        Polygon { vertices, material }
+        let centre = mean(&vertices);
+        let radius = (vertices.iter())
+            .map(|v| (v - centre).norm())
+            .fold(0.0, f64::max);
+        Polygon {
+            normal: newell_normal(&vertices),
+            centre,
+            radius,
+            vertices,
+            material,
+        }
     }
 
     /// An axis-aligned rectangle `[x0, x1] × [y0, y1]` on the ground (z = 0), facing up.
@@ -70,32 +84,58 @@ impl Polygon {
         )
     }
 
+    /// Its vertices.
+    pub fn vertices(&self) -> &[Point3<f64>] {
+        &self.vertices
+    }
+
+    /// Its material.
+    pub fn material(&self) -> &Material {
+        &self.material
+    }
+
     /// The mean of its vertices.
     pub fn centre(&self) -> Point3<f64> {
-        let n = self.vertices.len() as f64;
-        let mut c = Vector3::zeros();
-        for v in &self.vertices {
-            c += v.coords / n;
-        }
-        Point3::from(c)
+        self.centre
     }
 
     /// Its unit normal (Newell's method; zero for a degenerate polygon).
     pub fn normal(&self) -> Vector3<f64> {
-        let mut n = Vector3::zeros();
-        let k = self.vertices.len();
-        for i in 0..k {
-            let (a, b) = (self.vertices[i], self.vertices[(i + 1) % k]);
-            n.x += (a.y - b.y) * (a.z + b.z);
-            n.y += (a.z - b.z) * (a.x + b.x);
-            n.z += (a.x - b.x) * (a.y + b.y);
-        }
-        let len = n.norm();
-        if len > 0.0 {
-            n / len
-        } else {
-            n
-        }
+        self.normal
+    }
+
+    /// The greatest distance of a vertex from the centre (not-a-number
+    /// distances left out: such a polygon projects to nothing).
+    pub fn radius(&self) -> f64 {
+        self.radius
+    }
+}
+
+/// The mean of `vertices`.
+fn mean(vertices: &[Point3<f64>]) -> Point3<f64> {
+    let n = vertices.len() as f64;
+    let mut c = Vector3::zeros();
+    for v in vertices {
+        c += v.coords / n;
+    }
+    Point3::from(c)
+}
+
+/// The unit normal of a polygon by Newell's method (zero when degenerate).
+fn newell_normal(vertices: &[Point3<f64>]) -> Vector3<f64> {
+    let mut n = Vector3::zeros();
+    let k = vertices.len();
+    for i in 0..k {
+        let (a, b) = (vertices[i], vertices[(i + 1) % k]);
+        n.x += (a.y - b.y) * (a.z + b.z);
+        n.y += (a.z - b.z) * (a.x + b.x);
+        n.z += (a.x - b.x) * (a.y + b.y);
+    }
+    let len = n.norm();
+    if len > 0.0 {
+        n / len
+    } else {
+        n
     }
 }
 

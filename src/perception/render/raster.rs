@@ -3,8 +3,8 @@
 
 use nalgebra::{Point2, Point3, Vector3};
 use tiny_skia::{
-    FillRule, GradientStop, LinearGradient, Paint, Path, PathBuilder, Pixmap, Point, Rect, Shader,
-    SpreadMode, Transform,
+    Color, FillRule, GradientStop, LinearGradient, Paint, Path, PathBuilder, Pixmap, Point, Rect,
+    Shader, SpreadMode, Transform,
 };
 
 use super::area::AreaFill;
@@ -111,10 +111,15 @@ fn with_pixels<R>(
     Some(then(pts))
 }
 
-/// Fill a projected polygon in the flat colour `c`.
+/// Fill a projected polygon in the flat linear colour `c`.
 fn fill_path(pix: &mut Pixmap, path: &Path, c: [f64; 3], anti_alias: bool) {
+    fill_path_bytes(pix, path, c.map(encode), anti_alias);
+}
+
+/// Fill a projected polygon in the flat encoded colour `bytes`.
+fn fill_path_bytes(pix: &mut Pixmap, path: &Path, bytes: [u8; 3], anti_alias: bool) {
     let mut paint = Paint::default();
-    paint.set_color(colour(c, 1.0));
+    paint.set_color(Color::from_rgba8(bytes[0], bytes[1], bytes[2], 255));
     paint.anti_alias = anti_alias;
     pix.fill_path(path, &paint, FillRule::Winding, Transform::identity(), None);
 }
@@ -139,7 +144,7 @@ pub fn fill_polygon(
 /// The colour of a polygon: shaded at its centre, then fogged by its distance.
 fn shaded(p: &Polygon, pose: &CameraPose, lights: &dyn Lights, fog: &Fog) -> [f64; 3] {
     let c = p.centre();
-    let lit = lights.shade(&p.material, &c, &p.normal(), &pose.centre);
+    let lit = lights.shade(p.material(), &c, &p.normal(), &pose.centre);
     fog.apply(lit, (pose.centre - c).norm())
 }
 
@@ -206,25 +211,21 @@ pub fn draw<'a>(
 }
 
 /// The colour [`draw`] fills each of `polygons` with wherever the camera
-/// is, when it does not depend on the camera: `lights` shade its material
+/// is (encoded), when it does not depend on the camera: `lights` shade its material
 /// alike from every eye and `fog` is none (at an infinite distance, a
 /// colour keeps all of itself at any depth: `c · 1 + f · 0`, which encodes
 /// to the same bytes). `None` for the others.
-pub fn fixed_colours(
-    polygons: &[Polygon],
-    lights: &dyn Lights,
-    fog: &Fog,
-) -> Vec<Option<[f64; 3]>> {
+pub fn fixed_colours(polygons: &[Polygon], lights: &dyn Lights, fog: &Fog) -> Vec<Option<[u8; 3]>> {
     let no_fog = fog.distance == f64::INFINITY && fog.colour.iter().all(|c| c.is_finite());
     (polygons.iter())
         .map(|p| {
-            let fixed = no_fog && !p.vertices.is_empty() && lights.eye_independent(&p.material);
+            let fixed = no_fog && !p.vertices().is_empty() && lights.eye_independent(p.material());
             fixed.then(|| {
                 // Any eye will do; one off the surface, so nothing degenerates.
                 let c = p.centre();
                 let eye = c + p.normal();
-                let lit = lights.shade(&p.material, &c, &p.normal(), &eye);
-                fog.apply(lit, (eye - c).norm())
+                let lit = lights.shade(p.material(), &c, &p.normal(), &eye);
+                fog.apply(lit, (eye - c).norm()).map(encode)
             })
         })
         .collect()
@@ -237,7 +238,7 @@ pub fn draw_with_colours<'a>(
     pix: &mut Pixmap,
     camera: &PinholeCamera,
     pose: &CameraPose,
-    polygons: impl IntoIterator<Item = (&'a Polygon, Option<[f64; 3]>)>,
+    polygons: impl IntoIterator<Item = (&'a Polygon, Option<[u8; 3]>)>,
     lights: &dyn Lights,
     fog: &Fog,
     raster: Raster,
@@ -249,20 +250,20 @@ pub fn draw_with_colours<'a>(
 /// Whether `p` may face the camera at `pose`: not turned away (a polygon
 /// without vertices does not; a not-a-number normal does, and projects to nothing).
 fn faces(p: &Polygon, pose: &CameraPose) -> bool {
-    p.vertices.first().is_some_and(|v0| {
+    p.vertices().first().is_some_and(|v0| {
         let d = p.normal().dot(&(pose.centre - v0));
         d >= 0.0 || d.is_nan()
     })
 }
 
-/// [`draw`] for polygons that all face the camera, each with its colour
-/// when it is known ([`draw_with_colours`]).
+/// [`draw`] for polygons that all face the camera, each with its encoded
+/// colour when it is known ([`draw_with_colours`]).
 #[allow(clippy::too_many_arguments)]
 fn draw_front<'a>(
     pix: &mut Pixmap,
     camera: &PinholeCamera,
     pose: &CameraPose,
-    polygons: impl IntoIterator<Item = (&'a Polygon, Option<[f64; 3]>)>,
+    polygons: impl IntoIterator<Item = (&'a Polygon, Option<[u8; 3]>)>,
     lights: &dyn Lights,
     fog: &Fog,
     raster: Raster,
@@ -270,8 +271,11 @@ fn draw_front<'a>(
     if raster.exact_area {
         AreaFill::reused(pix.width(), pix.height(), |area| {
             for (p, known) in polygons {
-                with_pixels(camera, pose, &p.vertices, raster.near, |pts| {
-                    let c = known.unwrap_or_else(|| shaded(p, pose, lights, fog));
+                if out_of_view(camera, pose, p, raster.near) {
+                    continue;
+                }
+                with_pixels(camera, pose, p.vertices(), raster.near, |pts| {
+                    let c = known.unwrap_or_else(|| shaded(p, pose, lights, fog).map(encode));
                     area.fill(pix, pts, c);
                 });
             }
@@ -279,13 +283,44 @@ fn draw_front<'a>(
         return;
     }
     for (p, known) in polygons {
-        if let Some(path) = project_polygon(camera, pose, &p.vertices, raster.near) {
-            let c = known.unwrap_or_else(|| shaded(p, pose, lights, fog));
+        if out_of_view(camera, pose, p, raster.near) {
+            continue;
+        }
+        if let Some(path) = project_polygon(camera, pose, p.vertices(), raster.near) {
+            let c = known.unwrap_or_else(|| shaded(p, pose, lights, fog).map(encode));
             if !splat(pix, &path, c, raster.splat_within) {
-                fill_path(pix, &path, c, true);
+                fill_path_bytes(pix, &path, c, true);
             }
         }
     }
+}
+
+/// Whether `p` lies wholly outside the view of `camera` at `pose`, by a
+/// margin: the ball around its centre through its vertices is behind the
+/// clipping plane at `near`, or beyond the plane through the eye and one of
+/// the image's sides. Then [`with_pixels`] gives `None` for it (every
+/// vertex in front of the clipping plane or clipped to it projects beyond
+/// that side), so leaving it out draws the same image, for the cost of one
+/// point's transform instead of every vertex's. A not-a-number anywhere
+/// leaves it in.
+fn out_of_view(camera: &PinholeCamera, pose: &CameraPose, p: &Polygon, near: f64) -> bool {
+    let c = pose.to_camera(&p.centre());
+    // Far above the rounding of the transforms and the clipping (metres).
+    let r = p.radius() * (1.0 + 1e-9) + 1e-6;
+    if c.z + r < near {
+        return true;
+    }
+    let f = camera.focal;
+    let (cx, cy) = camera.principal();
+    let (w, h) = (camera.width as f64, camera.height as f64);
+    // A side's plane f·a + k·z = 0 (a = x or y), whose normal (f, k) has
+    // length |(f, k)|: the ball is beyond it when its centre is more than r
+    // from it on the outer side. u = cx + f·x/z < 0 ⇔ f·x + cx·z < 0 (z > 0).
+    let beyond = |a: f64, k: f64, outer: f64| outer * (f * a + k * c.z) > r * f.hypot(k);
+    beyond(c.x, cx, -1.0)
+        || beyond(c.x, cx - w, 1.0)
+        || beyond(c.y, cy, -1.0)
+        || beyond(c.y, cy - h, 1.0)
 }
 
 /// The area (px²) of a closed polygonal path (shoelace).
@@ -301,10 +336,10 @@ fn path_area(path: &Path) -> f64 {
     twice.abs() / 2.0
 }
 
-/// Splat `path` in colour `c` when it is at most `within` px across in one
+/// Splat `path` in the encoded colour `c` when it is at most `within` px across in one
 /// direction (see [`Raster::splat_within`]); `false` when it must be filled.
 /// Splats only into opaque pixels (an image that has been filled first).
-fn splat(pix: &mut Pixmap, path: &Path, c: [f64; 3], within: f64) -> bool {
+fn splat(pix: &mut Pixmap, path: &Path, c: [u8; 3], within: f64) -> bool {
     let b = path.bounds();
     let (l, t, r, btm) = (
         b.left() as f64,
@@ -317,7 +352,7 @@ fn splat(pix: &mut Pixmap, path: &Path, c: [f64; 3], within: f64) -> bool {
         return false;
     }
     let area = path_area(path);
-    let enc = c.map(|v| encode(v) as f64);
+    let enc = c.map(f64::from);
     let (iw, ih) = (pix.width() as i64, pix.height() as i64);
     // The span along the long side, and the fixed row or column across it.
     let (lo, hi, across, horizontal) = if w >= h {
@@ -414,7 +449,6 @@ pub fn fill_rows(pix: &mut Pixmap, rows: f32, top: [f64; 3], bottom: [f64; 3], s
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tiny_skia::Color;
 
     fn rect(x: f32, y: f32, w: f32, h: f32) -> Path {
         let mut pb = PathBuilder::new();
@@ -448,7 +482,7 @@ mod tests {
             let path = rect(x, y, 0.6, 0.5);
             let (mut filled, mut splatted) = (black(), black());
             fill_path(&mut filled, &path, [1.0; 3], true);
-            assert!(splat(&mut splatted, &path, [1.0; 3], 1.0));
+            assert!(splat(&mut splatted, &path, [255; 3], 1.0));
             // 0.3 px² of white: 0.3 · 255 ≈ 77 in total, anti-aliased or splatted.
             let (f, s) = (red_sum(&filled), red_sum(&splatted));
             assert!(
@@ -466,7 +500,7 @@ mod tests {
         }
         // Off the image: nothing happens.
         let mut p = black();
-        assert!(splat(&mut p, &rect(40.0, 3.0, 0.5, 0.5), [1.0; 3], 1.0));
+        assert!(splat(&mut p, &rect(40.0, 3.0, 0.5, 0.5), [255; 3], 1.0));
         assert_eq!(red_sum(&p), 0);
     }
 
@@ -477,7 +511,7 @@ mod tests {
             let path = rect(4.25, 4.45, w, h);
             let (mut filled, mut splatted) = (black(), black());
             fill_path(&mut filled, &path, [1.0; 3], true);
-            assert!(splat(&mut splatted, &path, [1.0; 3], 1.0));
+            assert!(splat(&mut splatted, &path, [255; 3], 1.0));
             let lit = |p: &Pixmap| p.data().chunks_exact(4).filter(|c| c[0] > 0).count();
             let (f, s) = (red_sum(&filled), red_sum(&splatted));
             assert!((s - 166).abs() <= 4, "splatted {s}");
@@ -490,14 +524,64 @@ mod tests {
         assert!(!splat(
             &mut black(),
             &rect(1.0, 1.0, 2.0, 2.0),
-            [1.0; 3],
+            [255; 3],
             1.0
         ));
         assert!(!splat(
             &mut black(),
             &rect(1.0, 1.0, 0.5, 0.5),
-            [1.0; 3],
+            [255; 3],
             0.0
         ));
+    }
+
+    #[test]
+    fn a_polygon_left_out_of_view_projects_to_nothing() {
+        use rand::Rng;
+        let mut rng = crate::geom::rng_for(13, 0);
+        let cameras = [PinholeCamera::new(40, 30, 31.25), PinholeCamera::default()];
+        let (mut left_out, mut drawn) = (0, 0);
+        for k in 0..20_000 {
+            let camera =
+                cameras[k % 2].window((rng.random_range(-5..5), rng.random_range(-5..5)), 40, 30);
+            let pose = CameraPose::from_attitude(
+                Point3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    0.0,
+                ),
+                rng.random_range(-3.2..3.2),
+                rng.random_range(-0.5..0.5),
+            );
+            let corner = Point3::new(
+                rng.random_range(-6.0..6.0),
+                rng.random_range(-6.0..6.0),
+                rng.random_range(-3.0..3.0),
+            );
+            let side = |rng: &mut crate::geom::Rng| {
+                Vector3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                ) * [0.05, 1.0, 4.0][k % 3]
+            };
+            let (u, v) = (side(&mut rng), side(&mut rng));
+            let p = Polygon::parallelogram(corner, u, v, super::super::Material::matte([0.5; 3]));
+            let near = [0.05, 0.5][k % 2];
+            if out_of_view(&camera, &pose, &p, near) {
+                left_out += 1;
+                assert!(
+                    with_pixels(&camera, &pose, p.vertices(), near, |_| ()).is_none(),
+                    "{k}"
+                );
+            } else if with_pixels(&camera, &pose, p.vertices(), near, |_| ()).is_some() {
+                drawn += 1;
+            }
+        }
+        // Most of a room around a camera lies outside a narrow view.
+        assert!(
+            left_out > 10_000 && drawn > 1_000,
+            "{left_out} left out, {drawn} drawn"
+        );
     }
 }
