@@ -269,9 +269,10 @@ fn draw_front<'a>(
     raster: Raster,
 ) {
     if raster.exact_area {
+        let sides = Sides::of(camera);
         AreaFill::reused(pix.width(), pix.height(), |area| {
             for (p, known) in polygons {
-                if out_of_view(camera, pose, p, raster.near) {
+                if out_of_view(&sides, pose, p, raster.near) {
                     continue;
                 }
                 with_pixels(camera, pose, p.vertices(), raster.near, |pts| {
@@ -282,8 +283,9 @@ fn draw_front<'a>(
         });
         return;
     }
+    let sides = Sides::of(camera);
     for (p, known) in polygons {
-        if out_of_view(camera, pose, p, raster.near) {
+        if out_of_view(&sides, pose, p, raster.near) {
             continue;
         }
         if let Some(path) = project_polygon(camera, pose, p.vertices(), raster.near) {
@@ -295,32 +297,50 @@ fn draw_front<'a>(
     }
 }
 
-/// Whether `p` lies wholly outside the view of `camera` at `pose`, by a
-/// margin: the ball around its centre through its vertices is behind the
-/// clipping plane at `near`, or beyond the plane through the eye and one of
-/// the image's sides. Then [`with_pixels`] gives `None` for it (every
-/// vertex in front of the clipping plane or clipped to it projects beyond
-/// that side), so leaving it out draws the same image, for the cost of one
-/// point's transform instead of every vertex's. A not-a-number anywhere
-/// leaves it in.
-fn out_of_view(camera: &PinholeCamera, pose: &CameraPose, p: &Polygon, near: f64) -> bool {
+/// The planes through the eye and the image's four sides, in camera
+/// coordinates: side `i` is `f·a + k_i·z = 0` (a = x for the left and
+/// right, y for the top and bottom), outside where `outer_i · (f·a + k_i·z)`
+/// is positive; `norm_i` is the length of its normal `(f, k_i)`.
+struct Sides {
+    focal: f64,
+    k: [f64; 4],
+    outer: [f64; 4],
+    norm: [f64; 4],
+}
+
+impl Sides {
+    /// The sides of `camera`'s image (u = cx + f·x/z < 0 ⇔ f·x + cx·z < 0 for z > 0).
+    fn of(camera: &PinholeCamera) -> Sides {
+        let f = camera.focal;
+        let (cx, cy) = camera.principal();
+        let (w, h) = (camera.width as f64, camera.height as f64);
+        let k = [cx, cx - w, cy, cy - h];
+        Sides {
+            focal: f,
+            k,
+            outer: [-1.0, 1.0, -1.0, 1.0],
+            norm: k.map(|k| f.hypot(k)),
+        }
+    }
+}
+
+/// Whether `p` lies wholly outside the view of a camera at `pose` (of
+/// image `sides`), by a margin: the ball around its centre through its
+/// vertices is behind the clipping plane at `near`, or beyond the plane
+/// through the eye and one of the image's sides. Then [`with_pixels`] gives
+/// `None` for it (every vertex in front of the clipping plane or clipped to
+/// it projects beyond that side), so leaving it out draws the same image,
+/// for the cost of one point's transform instead of every vertex's. A
+/// not-a-number anywhere leaves it in.
+fn out_of_view(sides: &Sides, pose: &CameraPose, p: &Polygon, near: f64) -> bool {
     let c = pose.to_camera(&p.centre());
     // Far above the rounding of the transforms and the clipping (metres).
     let r = p.radius() * (1.0 + 1e-9) + 1e-6;
     if c.z + r < near {
         return true;
     }
-    let f = camera.focal;
-    let (cx, cy) = camera.principal();
-    let (w, h) = (camera.width as f64, camera.height as f64);
-    // A side's plane f·a + k·z = 0 (a = x or y), whose normal (f, k) has
-    // length |(f, k)|: the ball is beyond it when its centre is more than r
-    // from it on the outer side. u = cx + f·x/z < 0 ⇔ f·x + cx·z < 0 (z > 0).
-    let beyond = |a: f64, k: f64, outer: f64| outer * (f * a + k * c.z) > r * f.hypot(k);
-    beyond(c.x, cx, -1.0)
-        || beyond(c.x, cx - w, 1.0)
-        || beyond(c.y, cy, -1.0)
-        || beyond(c.y, cy - h, 1.0)
+    let a = [c.x, c.x, c.y, c.y];
+    (0..4).any(|i| sides.outer[i] * (sides.focal * a[i] + sides.k[i] * c.z) > r * sides.norm[i])
 }
 
 /// The area (px²) of a closed polygonal path (shoelace).
@@ -568,7 +588,7 @@ mod tests {
             let (u, v) = (side(&mut rng), side(&mut rng));
             let p = Polygon::parallelogram(corner, u, v, super::super::Material::matte([0.5; 3]));
             let near = [0.05, 0.5][k % 2];
-            if out_of_view(&camera, &pose, &p, near) {
+            if out_of_view(&Sides::of(&camera), &pose, &p, near) {
                 left_out += 1;
                 assert!(
                     with_pixels(&camera, &pose, p.vertices(), near, |_| ()).is_none(),
