@@ -234,3 +234,39 @@ fn a_particle_views_error_is_the_mean_squared_difference_of_its_view_bit_for_bit
         assert_eq!(m.view_error(&pose, &observed).to_bits(), direct.to_bits());
     }
 }
+
+#[test]
+fn shrinking_is_the_f32_mean_of_each_block_bit_for_bit() {
+    use rand::Rng;
+    let mut rng = crate::geom::rng_for(8, 0);
+    let mut pix = tiny_skia::Pixmap::new(23, 17).expect("an image");
+    for b in pix.data_mut() {
+        *b = rng.random();
+    }
+    for k in [1u32, 2, 4, 5, 17, 30] {
+        let (w, h) = ((23 / k) as usize, (17 / k) as usize);
+        let got = shrink(&pix, k);
+        assert_eq!(got.len(), w * h * 3, "k = {k}");
+        let scale = 1.0 / (255.0 * (k * k) as f32);
+        for y in 0..h {
+            for x in 0..w {
+                for c in 0..3 {
+                    // Summed in f32 in row order, then scaled (k = 1: scaled alone).
+                    let mut s = 0.0f32;
+                    for dy in 0..k as usize {
+                        for dx in 0..k as usize {
+                            let i = ((y * k as usize + dy) * 23 + x * k as usize + dx) * 4 + c;
+                            s += pix.data()[i] as f32;
+                        }
+                    }
+                    let want = s * scale;
+                    assert_eq!(
+                        got[(y * w + x) * 3 + c].to_bits(),
+                        want.to_bits(),
+                        "k {k} ({x}, {y}) {c}"
+                    );
+                }
+            }
+        }
+    }
+}

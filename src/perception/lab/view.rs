@@ -201,9 +201,9 @@ pub fn shrink(pix: &Pixmap, k: u32) -> Vec<f32> {
     if out.is_empty() {
         return out;
     }
-    // Each block's sums in integers: below 2²⁴ (blocks of up to 256 × 256
-    // pixels) they are what summing in f32 gives, which is exact there.
-    let mut sums = vec![0u32; w * 3];
+    // Each block's sums in integers, exact: below 2²⁴ (blocks of up to
+    // 256 × 256 pixels) they are what summing in f32 gave, exact there too.
+    let mut sums = vec![0u64; w * 3];
     for (y, out_row) in out.chunks_exact_mut(w * 3).enumerate() {
         sums.iter_mut().for_each(|s| *s = 0);
         for dy in 0..k {
@@ -211,7 +211,7 @@ pub fn shrink(pix: &Pixmap, k: u32) -> Vec<f32> {
             for (px, s) in row.chunks_exact(4 * k).zip(sums.chunks_exact_mut(3)) {
                 for p in px.chunks_exact(4) {
                     for c in 0..3 {
-                        s[c] += p[c] as u32;
+                        s[c] += p[c] as u64;
                     }
                 }
             }
