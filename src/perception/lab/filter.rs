@@ -12,7 +12,7 @@ use rand::SeedableRng;
 use rayon::prelude::*;
 
 use super::scene::LabScene;
-use super::view::{drone_camera, drone_pose, shrink, LabLighting, LabRenderer};
+use super::view::{drone_camera, drone_pose, shrink, values, LabLighting, LabRenderer};
 use crate::geom::{gaussian, Rng};
 use crate::perception::render::{noise_seed, PinholeCamera};
 
@@ -111,14 +111,8 @@ impl LabModel {
     /// number, without the view's vector.
     pub fn view_error(&self, pose: &Pose, observed: &[f32]) -> f64 {
         let pix = self.predicted_pixels(pose);
-        // shrink(pix, 1)'s values, in its order.
-        let scale = 1.0 / 255.0f32;
-        let view = (pix.data().chunks_exact(4)).flat_map(|px| [px[0], px[1], px[2]]);
-        let s: f32 = (view.zip(observed))
-            .map(|(v, y)| {
-                let x = v as f32 * scale;
-                (x - y) * (x - y)
-            })
+        let s: f32 = (values(&pix).zip(observed))
+            .map(|(x, y)| (x - y) * (x - y))
             .sum();
         s as f64 / (3 * pix.width() * pix.height()) as f64
     }

@@ -181,18 +181,19 @@ impl LabRenderer<'_> {
     }
 }
 
+/// An image's RGB values in [0, 1], pixel by pixel: `shrink(pix, 1)`'s, in its order.
+pub(crate) fn values(pix: &Pixmap) -> impl Iterator<Item = f32> + '_ {
+    let scale = 1.0 / 255.0f32;
+    (pix.data().chunks_exact(4)).flat_map(move |px| [px[0], px[1], px[2]].map(|v| v as f32 * scale))
+}
+
 /// An image as RGB values in [0, 1], averaged over `k` × `k` pixel blocks.
 pub fn shrink(pix: &Pixmap, k: u32) -> Vec<f32> {
     let (w, h) = (pix.width() / k, pix.height() / k);
     let data = pix.data();
     if k == 1 {
         // The loop below with one pixel per block: (0 + v) · (1/255).
-        let scale = 1.0 / 255.0f32;
-        let mut out = Vec::with_capacity((w * h * 3) as usize);
-        for px in data.chunks_exact(4) {
-            out.extend_from_slice(&[px[0], px[1], px[2]].map(|v| v as f32 * scale));
-        }
-        return out;
+        return values(pix).collect();
     }
     let stride = pix.width() as usize * 4;
     let scale = 1.0 / (255.0 * (k * k) as f32);

@@ -299,14 +299,16 @@ fn draw_front<'a>(
 
 /// The planes through the eye and the image's four sides, in camera
 /// coordinates: side `i` is `f·a + k_i·z = 0` (a = x for the left and
-/// right, y for the top and bottom), outside where `outer_i · (f·a + k_i·z)`
+/// right, y for the top and bottom), outside where `OUTER_i · (f·a + k_i·z)`
 /// is positive; `norm_i` is the length of its normal `(f, k_i)`.
 struct Sides {
     focal: f64,
     k: [f64; 4],
-    outer: [f64; 4],
     norm: [f64; 4],
 }
+
+/// The outer side of each of [`Sides`]' planes: left, right, top, bottom.
+const OUTER: [f64; 4] = [-1.0, 1.0, -1.0, 1.0];
 
 impl Sides {
     /// The sides of `camera`'s image (u = cx + f·x/z < 0 ⇔ f·x + cx·z < 0 for z > 0).
@@ -318,7 +320,6 @@ impl Sides {
         Sides {
             focal: f,
             k,
-            outer: [-1.0, 1.0, -1.0, 1.0],
             norm: k.map(|k| f.hypot(k)),
         }
     }
@@ -340,7 +341,7 @@ fn out_of_view(sides: &Sides, pose: &CameraPose, p: &Polygon, near: f64) -> bool
         return true;
     }
     let a = [c.x, c.x, c.y, c.y];
-    (0..4).any(|i| sides.outer[i] * (sides.focal * a[i] + sides.k[i] * c.z) > r * sides.norm[i])
+    (0..4).any(|i| OUTER[i] * (sides.focal * a[i] + sides.k[i] * c.z) > r * sides.norm[i])
 }
 
 /// The area (px²) of a closed polygonal path (shoelace).
